@@ -1,0 +1,207 @@
+"""Build experiments, controllers and tasks from configs (dicts, YAML files or objects).
+
+A config names every component by its registered name::
+
+    task: {name: cartpole}
+    controller: {num_samples: 8, horizon: 30, noise_std: 1.0}
+    sampler: {name: bspline, num_knots: 5, base: {name: halton}}
+    update: {name: mppi, temperature: 0.1}
+    # optional: dynamics: {name: ...}, costs: [{name: ..., weight: ...}]
+
+:func:`experiment_config` checks all of it (names, keys, types, values) before any work.
+
+Example:
+    >>> from l2o.api import build_controller, build_task
+    >>> ctrl = build_controller({"task": {"name": "cartpole"}, "update": {"name": "cem"}})
+    >>> type(ctrl.update_rule).__name__
+    'CEMUpdate'
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from l2o.component import resolve
+from l2o.config import ConfigError, apply_overrides, build, load_yaml
+from l2o.controller import MPCConfig, MPCController
+from l2o.costs.base import Cost, WeightedSum
+
+#: Where the built-in configs live (``l2o eval cartpole`` finds ``configs/cartpole.yaml``).
+CONFIG_DIR = Path(__file__).parent / "configs"
+
+
+@dataclass
+class ExperimentConfig:
+    """A whole experiment. Each component is a spec ``{name: ..., **params}``."""
+
+    task: dict = field(default_factory=lambda: {"name": "cartpole"})
+    """Task spec (plant, model, costs, success criterion)."""
+    controller: dict = field(default_factory=dict)
+    """:class:`l2o.controller.MPCConfig` fields, over the task's defaults."""
+    sampler: dict = field(
+        default_factory=lambda: {"name": "bspline", "num_knots": 5, "base": {"name": "halton"}}
+    )
+    """Sampler spec (default: Halton knots through a cubic B-spline, the paper's)."""
+    update: dict = field(default_factory=lambda: {"name": "mppi"})
+    """Update-rule spec."""
+    dynamics: dict | None = None
+    """Dynamics spec for the controller's model (default: the task's)."""
+    costs: list | None = None
+    """Cost term specs, each ``{name, weight, **params}`` (default: the task's)."""
+    eval: dict = field(default_factory=dict)
+    """:class:`l2o.eval.evaluate.EvalConfig` fields."""
+    tune: dict = field(default_factory=dict)
+    """:class:`l2o.eval.tune.TuneConfig` fields."""
+    train: dict | None = None
+    """Trainer spec (``l2o train``), e.g. ``{name: dagger, ...}``."""
+    device: str = "cpu"
+    """Torch device of the controller and plant ("cpu", "cuda", "cuda:1")."""
+    output_dir: str = "runs"
+    """Where commands write results unless told otherwise."""
+
+
+def merge(base: Mapping, over: Mapping) -> dict:
+    """Deep-merge ``over`` into ``base``; a mapping with a ``name`` replaces a whole spec
+    only if the name changes (otherwise its params are merged)."""
+    out = copy.deepcopy(dict(base))
+    for key, value in over.items():
+        old = out.get(key)
+        if isinstance(value, Mapping) and isinstance(old, dict):
+            if "name" in value and value.get("name") != old.get("name"):
+                out[key] = copy.deepcopy(dict(value))
+            else:
+                out[key] = merge(old, value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def load_config(source: str | Path | Mapping | ExperimentConfig, overrides=()) -> dict:
+    """A raw config dict from a YAML path, a built-in config name, a dict or a config.
+
+    A path that does not exist is looked up among the built-in configs (``cartpole`` ->
+    ``l2o/configs/cartpole.yaml``). A config may ``include`` another file (path relative to
+    it) whose values it overrides.
+    """
+    if isinstance(source, ExperimentConfig):
+        from l2o.config import to_dict
+
+        raw = to_dict(source)
+    elif isinstance(source, Mapping):
+        raw = copy.deepcopy(dict(source))
+    else:
+        path = Path(source)
+        if not path.is_file():
+            builtin = CONFIG_DIR / f"{path.name}.yaml"
+            if path.suffix == "" and builtin.is_file():
+                path = builtin
+            else:
+                names = ", ".join(sorted(p.stem for p in CONFIG_DIR.glob("*.yaml")))
+                raise ConfigError(f"config {str(source)!r} not found; built-in configs: {names}")
+        raw = load_yaml(path)
+        include = raw.pop("include", None)
+        if include is not None:
+            raw = merge(load_config(path.parent / include), raw)
+    return apply_overrides(raw, list(overrides))
+
+
+def experiment_config(source, overrides=()) -> ExperimentConfig:
+    """Load and fully validate a config: every name resolved, every key and type checked."""
+    raw = load_config(source, overrides)
+    config = build(ExperimentConfig, raw)
+    validate(config)
+    return config
+
+
+def validate(config: ExperimentConfig) -> None:
+    """Resolve every component spec and check its params (raises :class:`ConfigError`)."""
+    task = make_task(config)
+    mpc = controller_config(config, task)
+    resolve("samplers", config.sampler, "sampler")
+    resolve("updates", config.update, "update")
+    if config.dynamics is not None:
+        resolve("dynamics", config.dynamics, "dynamics")
+    if config.costs is not None:
+        _cost_terms(config.costs)
+    from l2o.eval.evaluate import EvalConfig
+
+    eval_cfg = build(EvalConfig, config.eval, prefix="eval")
+    for n in eval_cfg.samples:
+        if n < 1:
+            raise ConfigError(f"eval.samples: sample counts must be >= 1, got {n}")
+    del mpc
+
+
+def make_task(config: ExperimentConfig):
+    """The task object of a config."""
+    cls, task_config = resolve("tasks", config.task, "task")
+    return cls(task_config)
+
+
+def controller_config(config: ExperimentConfig, task=None, **overrides) -> MPCConfig:
+    """The controller's :class:`MPCConfig`: task defaults < config < ``overrides``."""
+    task = task or make_task(config)
+    values = {**task.controller_defaults(), **config.controller, **overrides}
+    return build(MPCConfig, values, prefix="controller")
+
+
+def _cost_terms(specs: list) -> tuple[list, list]:
+    terms, weights = [], []
+    for i, spec in enumerate(specs):
+        if not isinstance(spec, Mapping):
+            raise ConfigError(f"costs[{i}]: expected a mapping with a 'name', got {spec!r}")
+        spec = dict(spec)
+        weight = spec.pop("weight", 1.0)
+        if isinstance(weight, bool) or not isinstance(weight, (int, float)):
+            raise ConfigError(f"costs[{i}].weight: expected a number, got {weight!r}")
+        cls, cost_config = resolve("costs", spec, f"costs[{i}]")
+        terms.append(cls(cost_config))
+        weights.append(float(weight))
+    return terms, weights
+
+
+def build_cost(config: ExperimentConfig, task=None) -> Cost:
+    """The controller's cost: the config's terms, or the task's default."""
+    task = task or make_task(config)
+    if config.costs is None:
+        return task.make_cost()
+    terms, weights = _cost_terms(config.costs)
+    return WeightedSum(terms, weights)
+
+
+def build_controller(
+    source: Any = None, overrides=(), task=None, update=None, **controller_overrides
+) -> MPCController:
+    """An :class:`MPCController` from a config (path, name, dict or ExperimentConfig).
+
+    Args:
+        source: the config; None means the defaults (Cartpole, MPPI, Halton B-spline).
+        overrides: ``key=value`` strings applied to the config first.
+        task: an already built task (saves building it twice).
+        update: an UpdateRule instance to use instead of the config's (swapping rules).
+        **controller_overrides: :class:`MPCConfig` fields, e.g. ``num_samples=4``.
+    """
+    config = source if isinstance(source, ExperimentConfig) else None
+    if config is None:
+        config = experiment_config(source or {}, overrides)
+    elif overrides:
+        config = experiment_config(config, overrides)
+    task = task or make_task(config)
+    mpc = controller_config(config, task, **controller_overrides)
+    dynamics = (
+        task.make_dynamics(config.dynamics) if config.dynamics else task.make_dynamics(None)
+    )
+    cost = build_cost(config, task)
+    sampler_cls, sampler_cfg = resolve("samplers", config.sampler, "sampler")
+    sampler = sampler_cls(sampler_cfg, mpc.num_samples, mpc.horizon, dynamics.action_dim, mpc.seed)
+    if update is None:
+        update_cls, update_cfg = resolve("updates", config.update, "update")
+        n_candidates = mpc.num_samples + mpc.include_mean + mpc.include_best
+        update = update_cls(update_cfg, n_candidates, mpc.horizon, dynamics.action_dim)
+    return MPCController(
+        mpc, sampler, dynamics, cost, update, task.state_key, task.context_keys
+    )

@@ -1,0 +1,1 @@
+"""Plants: batched TorchRL environments that the controller acts on."""

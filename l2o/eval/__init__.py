@@ -1,0 +1,1 @@
+"""Evaluation (success vs samples), tuning (grid search per sample count) and reports."""

@@ -1,0 +1,152 @@
+"""``l2o eval``: success rate (and cost, time per step) against the number of samples.
+
+For every sample count and every method (tuned MPPI, a learned update, ...), the task's
+30 test episodes run as one batch of environments from the task's frozen test seed.
+"""
+
+from __future__ import annotations
+
+import logging
+import platform
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import torch
+from tqdm.auto import tqdm
+
+from l2o.api import ExperimentConfig, build_controller, make_task, merge
+from l2o.config import ConfigError, build, load_yaml
+from l2o.eval.rollout import run_episodes
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class EvalConfig:
+    """Parameters of ``l2o eval``."""
+
+    samples: list[int] = field(default_factory=lambda: [8, 4, 2])
+    """Sample counts N to evaluate."""
+    episodes: int = 30
+    """Test episodes per sample count (the paper: 30)."""
+    split: str = "test"
+    """Which frozen seed: "test" or "validation"."""
+    methods: dict = field(default_factory=lambda: {"mppi": {}})
+    """Method name -> config overrides (e.g. ``{update: {name: learned, checkpoint: ...}}``).
+    A method's ``tuned`` key names a YAML file from ``l2o tune`` with per-N overrides."""
+    tuned: str | None = None
+    """Default ``tuned`` file for methods that name none (relative to the config file)."""
+
+    def __post_init__(self):
+        if self.episodes < 1:
+            raise ConfigError(f"eval.episodes must be >= 1, got {self.episodes}")
+        if self.split not in ("test", "validation"):
+            raise ConfigError(f"eval.split: {self.split!r} is not valid; choose test or validation")
+        if not self.samples:
+            raise ConfigError("eval.samples must name at least one sample count")
+        for n in self.samples:
+            if n < 1:
+                raise ConfigError(f"eval.samples: sample counts must be >= 1, got {n}")
+        if not self.methods:
+            raise ConfigError("eval.methods must name at least one method")
+
+
+def tuned_overrides(path: str | Path | None, num_samples: int) -> dict[str, Any]:
+    """The overrides ``l2o tune`` found best for ``num_samples`` (empty without a file)."""
+    if path is None:
+        return {}
+    data = load_yaml(path)
+    per_n = data.get("samples", {})
+    if num_samples not in per_n:
+        have = ", ".join(str(k) for k in sorted(per_n))
+        raise ConfigError(f"{path} has no tuned parameters for {num_samples} samples (has {have})")
+    return per_n[num_samples]["config"]
+
+
+def method_config(config: ExperimentConfig, method: dict, num_samples: int, base_dir: Path | None):
+    """The full config dict of one method at one sample count."""
+    from l2o.config import to_dict
+
+    method = dict(method)
+    tuned = method.pop("tuned", build(EvalConfig, config.eval, prefix="eval").tuned)
+    raw = to_dict(config)
+    if tuned is not None:
+        tuned_path = Path(tuned)
+        if not tuned_path.is_absolute() and base_dir is not None and not tuned_path.is_file():
+            tuned_path = base_dir / tuned_path
+        raw = merge(raw, tuned_overrides(tuned_path, num_samples))
+    raw = merge(raw, method)
+    raw = merge(raw, {"controller": {"num_samples": num_samples}})
+    return raw
+
+
+def machine_description() -> str:
+    """One line naming the machine, for results tables."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        import os
+
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = torch.get_num_threads()
+    return f"{platform.node()} ({cpu}, {cores} cores, torch {torch.__version__}, {platform.system()})"
+
+
+def evaluate(
+    config: ExperimentConfig,
+    base_dir: Path | None = None,
+    show_progress: bool = True,
+    command: str = "",
+) -> dict[str, Any]:
+    """Run every (method, sample count) pair; return a JSON-ready results dict."""
+    from l2o.api import experiment_config
+
+    eval_cfg: EvalConfig = build(EvalConfig, config.eval, prefix="eval")
+    task = make_task(config)
+    seed = getattr(task.seeds, eval_cfg.split)
+    pairs = [(m, n) for m in eval_cfg.methods for n in eval_cfg.samples]
+    # Build (and so validate) every controller before running anything.
+    controllers = {}
+    for method, n in pairs:
+        cfg = experiment_config(method_config(config, eval_cfg.methods[method], n, base_dir))
+        controllers[method, n] = (cfg, build_controller(cfg, task=task))
+    rows = []
+    total = len(pairs) * task.episode_length
+    with tqdm(total=total, desc="eval", unit="step", disable=not show_progress) as bar:
+        for method, n in pairs:
+            cfg, controller = controllers[method, n]
+            bar.set_postfix_str(f"{method} N={n}")
+            start = time.perf_counter()
+            episode, timing = run_episodes(
+                controller, task, eval_cfg.episodes, seed, cfg.device, progress=bar.update
+            )
+            success = task.success(episode)
+            metrics = {k: v.float().mean().item() for k, v in task.metrics(episode).items()}
+            row = {
+                "method": method,
+                "num_samples": n,
+                "success_rate": success.float().mean().item(),
+                "successes": int(success.sum().item()),
+                "episodes": eval_cfg.episodes,
+                "step_time_ms": 1e3 * timing["step_time_s"],
+                "step_time_per_env_ms": 1e3 * timing["step_time_per_env_s"],
+                "nonfinite_updates": int(episode.get(("steps", "all_nonfinite")).sum().item()),
+                "wall_s": time.perf_counter() - start,
+                "success_per_episode": success.tolist(),
+                **metrics,
+            }
+            rows.append(row)
+            logger.info("%s N=%d: success %.1f%%", method, n, 100 * row["success_rate"])
+    return {
+        "task": task.name,
+        "task_version": task.version,
+        "split": eval_cfg.split,
+        "seed": seed,
+        "command": command,
+        "machine": machine_description(),
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "rows": rows,
+    }

@@ -1,0 +1,85 @@
+"""Closed-loop episodes: a controller acting on a task's plant, recorded as a TensorDict."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+
+from l2o.controller import MPCController
+from l2o.tasks.base import Task
+
+
+@torch.no_grad()
+def run_episodes(
+    controller: MPCController,
+    task: Task,
+    num_episodes: int,
+    seed: int,
+    device: str | torch.device = "cpu",
+    progress: Callable[[int], None] | None = None,
+    record: tuple[str, ...] = (),
+) -> tuple[TensorDictBase, dict[str, float]]:
+    """Run ``num_episodes`` episodes of ``seed`` in one batch of environments.
+
+    Args:
+        controller: acts on ``task``'s observations.
+        task: provides the plant (``make_env``) and the episode length T.
+        num_episodes: B, environments run side by side (episodes 0..B-1 of ``seed``).
+        seed: episode seed (the task's test or validation seed).
+        device: torch device of the plant and controller.
+        progress: called with 1 after every control step (e.g. a tqdm ``update``).
+        record: extra observation keys to keep per step, besides ``state``.
+
+    Returns:
+        the episode record, batch (B, T): ``state`` (B, T + 1, S) with the initial state
+        first, ``action`` (B, T, A), ``cost`` (B, T) the model cost of the applied
+        plan's best sample, and every key in ``record`` (B, T + 1, ...);
+        timing: ``step_time_s`` mean wall-clock per controller step (all B together),
+        ``step_time_per_env_s`` that divided by B.
+    """
+    env = task.make_env(num_episodes, seed, device)
+    td = env.reset()
+    controller.reset(td)
+    states, actions, nonfinite = [td.get(task.state_key)], [], []
+    extras = {key: [td.get(key)] for key in record}
+    step_time = 0.0
+    for _ in range(task.episode_length):
+        start = time.perf_counter()
+        td = controller(td)
+        step_time += time.perf_counter() - start
+        actions.append(td.get("action"))
+        nonfinite.append(td.get(("mpc", "all_nonfinite")))
+        mpc = td.get("mpc")
+        out = env.step(td.select("action", *td.keys() - {"next", "mpc"}))
+        td = out.get("next")
+        td.set("mpc", mpc)
+        states.append(td.get(task.state_key))
+        for key in record:
+            extras[key].append(td.get(key))
+        if progress is not None:
+            progress(1)
+    b, t = num_episodes, task.episode_length
+    episode = TensorDict(
+        {
+            "action": torch.stack(actions, 1),
+            "all_nonfinite": torch.stack(nonfinite, 1),
+        },
+        batch_size=[b, t],
+    )
+    # Per-step-plus-one entries cannot share the (B, T) batch: stored unbatched.
+    episode.set_non_tensor("T", t)
+    record_td = TensorDict(
+        {"state": torch.stack(states, 1), **{k: torch.stack(v, 1) for k, v in extras.items()}},
+        batch_size=[b, t + 1],
+    )
+    result = TensorDict({"steps": episode, "record": record_td}, batch_size=[b])
+    result.set("state", record_td.get("state"))
+    result.set("action", episode.get("action"))
+    timing = {
+        "step_time_s": step_time / t,
+        "step_time_per_env_s": step_time / t / b,
+    }
+    return result, timing

@@ -1,0 +1,32 @@
+"""The shift operator Phi: warm-start the next problem from the previous solution."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import torch
+
+Tail = Literal["repeat", "zero", "init"]
+
+
+def shift(sequence: torch.Tensor, tail: Tail = "repeat", fill: torch.Tensor | None = None):
+    """Drop the first step of a planned sequence and append a new last step.
+
+    Args:
+        sequence: (B, H, A) per-step parameters (a mean or a diagonal covariance).
+        tail: the new last step: "repeat" the old last one, "zero", or "init" = ``fill``.
+        fill: (A,) or (B, A) value for ``tail="init"``.
+    Returns:
+        (B, H, A): ``(theta_1, ..., theta_{H-1}, theta_bar)``.
+    """
+    if tail == "repeat":
+        last = sequence[:, -1:]
+    elif tail == "zero":
+        last = torch.zeros_like(sequence[:, -1:])
+    elif tail == "init":
+        if fill is None:
+            raise ValueError("tail='init' needs a fill value")
+        last = fill.to(sequence).expand(sequence.shape[0], sequence.shape[-1])[:, None]
+    else:
+        raise ValueError(f"unknown tail {tail!r}; choose repeat, zero or init")
+    return torch.cat([sequence[:, 1:], last], dim=1)

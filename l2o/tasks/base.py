@@ -1,0 +1,99 @@
+"""The Task interface: a plant, the controller's model and costs, and how to judge success."""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+
+from l2o.component import Component
+from l2o.costs.base import Cost
+from l2o.dynamics.base import Dynamics
+
+
+@dataclass
+class Seeds:
+    """The task's frozen seeds. Training, tuning and testing never share episodes."""
+
+    test: int
+    """Seed of the test episodes that results tables report."""
+    validation: int
+    """Seed of the episodes that tuning and model selection use."""
+    train: int
+    """Base seed of training episodes (trainers add the iteration index)."""
+
+
+class Task(Component):
+    """An experiment: the true environment (plant) and what the controller believes.
+
+    A task's definition is frozen by :attr:`version`: any change to its dynamics, costs,
+    distributions or success criterion must bump it, so results tables can name it.
+
+    The plant is a batched TorchRL ``EnvBase`` with batch size (B,); its observation holds
+    the controller's state under :attr:`state_key` (B, S) and the cost context under
+    :attr:`context_keys`. An episode record (B, T) is what :meth:`success` and the metrics
+    read: keys ``state`` (B, T, S), ``action`` (B, T, A) and the task's extras.
+    """
+
+    kind: ClassVar[str] = "tasks"
+    name: ClassVar[str] = ""
+    version: ClassVar[str] = ""
+    state_key: ClassVar[str] = "state"
+    context_keys: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, config):
+        self.config = config
+
+    # -- what the controller uses -------------------------------------------------------
+    @abstractmethod
+    def make_dynamics(self, spec: dict[str, Any] | None = None) -> Dynamics:
+        """The controller's model (``spec`` overrides the task's default choice)."""
+
+    @abstractmethod
+    def make_cost(self, specs: list[dict[str, Any]] | None = None) -> Cost:
+        """The controller's cost (``specs`` override the task's default terms)."""
+
+    @property
+    @abstractmethod
+    def episode_length(self) -> int:
+        """Control steps per episode, T."""
+
+    @property
+    @abstractmethod
+    def seeds(self) -> Seeds:
+        """The task's frozen seeds."""
+
+    def controller_defaults(self) -> dict[str, Any]:
+        """Defaults for the controller config (horizon, noise) tuned for this task."""
+        return {}
+
+    # -- the plant ----------------------------------------------------------------------
+    @abstractmethod
+    def make_env(self, num_envs: int, seed: int, device: str | torch.device = "cpu") -> EnvBase:
+        """The plant: a batched EnvBase, batch size (num_envs,), episodes drawn from ``seed``.
+
+        Episode i of seed s must be the same whatever ``num_envs`` (so 30 test episodes are
+        the same run alone or batched)."""
+
+    # -- judging ------------------------------------------------------------------------
+    @abstractmethod
+    def success(self, episode: TensorDictBase) -> torch.Tensor:
+        """(B,) bool from an episode record of batch (B, T)."""
+
+    def metrics(self, episode: TensorDictBase) -> dict[str, torch.Tensor]:
+        """Extra per-episode statistics, each (B,) (e.g. path length, jerk)."""
+        return {}
+
+
+@dataclass
+class TaskConfigBase:
+    """Fields every task config shares."""
+
+    episode_length: int | None = None
+    """Override the frozen episode length (changes the task: results are then unofficial)."""
+    extra: dict = field(default_factory=dict)
+    """Free-form settings for plugins."""

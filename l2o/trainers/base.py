@@ -1,0 +1,34 @@
+"""The Trainer interface: produce a learned component (e.g. an update rule) from experience."""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from pathlib import Path
+from typing import Any, ClassVar
+
+from l2o.component import Component
+
+
+class Trainer(Component):
+    """Trains something that a config can then load (usually a learned update rule).
+
+    A trainer owns its run directory: it writes checkpoints there atomically after every
+    unit of work (an iteration), and :meth:`fit` with ``resume=True`` continues from the
+    last one without losing or duplicating data.
+
+    Args:
+        config: the trainer's ``Config`` instance.
+        experiment: the whole experiment config (task, controller, sampler, expert...).
+        run_dir: where checkpoints, datasets, logs and plots go.
+    """
+
+    kind: ClassVar[str] = "trainers"
+
+    def __init__(self, config, experiment: Any, run_dir: str | Path):
+        self.config = config
+        self.experiment = experiment
+        self.run_dir = Path(run_dir)
+
+    @abstractmethod
+    def fit(self, resume: bool = False) -> Path:
+        """Train; return the path of the final checkpoint (loadable by a config)."""

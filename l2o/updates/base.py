@@ -1,0 +1,136 @@
+"""The UpdateRule interface: (shifted distribution, sample costs, samples) -> new distribution.
+
+The control distribution is a diagonal Gaussian per time step: ``mean`` and ``cov`` (the
+per-step variances) of shape (B, H, A). Every rule is a TensorDict module; its tensor-level
+:meth:`UpdateRule.update` is also public, for hot loops.
+
+Safety is shared by all rules (built-ins and plugins alike): a sample whose cost is NaN or
+infinite is passed to :meth:`UpdateRule._update` with cost +inf (it must get zero weight);
+an environment with no finite sample keeps its shifted distribution, and the event is
+reported in ``all_nonfinite``; a non-finite output entry falls back to the shifted value,
+so no update ever emits a NaN action.
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from typing import ClassVar, NamedTuple
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from l2o.component import Component
+
+
+class UpdateResult(NamedTuple):
+    """What an update returns. Shapes: B envs, H horizon, A action dim."""
+
+    mean: torch.Tensor
+    """New mean, (B, H, A)."""
+    cov: torch.Tensor
+    """New diagonal covariance, (B, H, A)."""
+    all_nonfinite: torch.Tensor
+    """(B,) bool: no sample had a finite cost, so the shifted distribution was kept."""
+    state: TensorDictBase | None = None
+    """The rule's own recurrent state (e.g. momentum), batch (B,), or None."""
+
+
+class UpdateRule(Component, TensorDictModuleBase):
+    """Base of update rules.
+
+    Args:
+        config: the subclass's ``Config`` instance.
+        num_samples: N, the number of candidate samples the rule will receive (a learned
+            rule is trained for one N; hand-designed rules accept any N).
+        horizon: H.
+        action_dim: A.
+
+    TensorDict keys (configurable through ``in_keys``/``out_keys`` order):
+        in: ``shifted_mean`` (B, H, A), ``shifted_cov`` (B, H, A), ``costs`` (B, N),
+        ``samples`` (B, N, H, A), and ``update_state`` when the rule is recurrent;
+        out: ``mean``, ``cov``, ``all_nonfinite`` (B,), and ``update_state``.
+    """
+
+    kind: ClassVar[str] = "updates"
+    #: True for rules that accept any number of samples (False: trained for ``num_samples``).
+    any_num_samples: ClassVar[bool] = True
+
+    def __init__(self, config, num_samples: int, horizon: int, action_dim: int):
+        TensorDictModuleBase.__init__(self)
+        self.config = config
+        self.num_samples = num_samples
+        self.horizon = horizon
+        self.action_dim = action_dim
+        self.in_keys = ["shifted_mean", "shifted_cov", "costs", "samples"]
+        self.out_keys = ["mean", "cov", "all_nonfinite"]
+
+    def initial_state(self, batch_size: int, device, dtype) -> TensorDictBase | None:
+        """The rule's recurrent state at the start of an episode (None: stateless)."""
+        return None
+
+    @abstractmethod
+    def _update(
+        self,
+        mean: torch.Tensor,
+        cov: torch.Tensor,
+        costs: torch.Tensor,
+        samples: torch.Tensor,
+        state: TensorDictBase | None,
+    ) -> tuple[torch.Tensor, torch.Tensor, TensorDictBase | None]:
+        """The rule itself. Non-finite costs arrive as +inf; at least one is finite per env.
+
+        Args:
+            mean: shifted mean, (B, H, A).
+            cov: shifted diagonal covariance, (B, H, A).
+            costs: total cost per sample, (B, N).
+            samples: the control sequences those costs belong to, (B, N, H, A).
+            state: recurrent state or None.
+        Returns:
+            new mean (B, H, A), new covariance (B, H, A), new state (or None).
+        """
+
+    def update(
+        self,
+        mean: torch.Tensor,
+        cov: torch.Tensor,
+        costs: torch.Tensor,
+        samples: torch.Tensor,
+        state: TensorDictBase | None = None,
+    ) -> UpdateResult:
+        """Safe update: see the module docstring. Shapes as in :meth:`_update`."""
+        finite = torch.isfinite(costs)
+        any_finite = finite.any(dim=-1)  # (B,)
+        safe_costs = torch.where(finite, costs, torch.full_like(costs, torch.inf))
+        # An env without a finite sample gets zero costs so the rule's maths stays finite;
+        # its result is discarded below.
+        safe_costs = torch.where(any_finite[:, None], safe_costs, torch.zeros_like(costs))
+        new_mean, new_cov, new_state = self._update(mean, cov, safe_costs, samples, state)
+        keep = ~any_finite[:, None, None]
+        new_mean = torch.where(keep | ~torch.isfinite(new_mean), mean, new_mean)
+        new_cov = torch.where(keep | ~torch.isfinite(new_cov), cov, new_cov)
+        return UpdateResult(new_mean, new_cov, ~any_finite, new_state)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        mean_key, cov_key, costs_key, samples_key = self.in_keys[:4]
+        out_mean, out_cov, out_flag = self.out_keys[:3]
+        result = self.update(
+            tensordict.get(mean_key),
+            tensordict.get(cov_key),
+            tensordict.get(costs_key),
+            tensordict.get(samples_key),
+            tensordict.get("update_state", None),
+        )
+        tensordict.set(out_mean, result.mean)
+        tensordict.set(out_cov, result.cov)
+        tensordict.set(out_flag, result.all_nonfinite)
+        if result.state is not None:
+            tensordict.set("update_state", result.state)
+        return tensordict
+
+    def check_num_samples(self, num_samples: int) -> None:
+        """Raise ValueError when a rule trained for N samples is given another count."""
+        if not self.any_num_samples and num_samples != self.num_samples:
+            raise ValueError(
+                f"{type(self).__name__} was built for {self.num_samples} samples, got {num_samples}"
+            )

@@ -1,0 +1,89 @@
+"""MPPI as mirror descent (the paper's eq. MPPI_update with weights from eq. sample_weights)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+
+from l2o.config import ConfigError
+from l2o.updates.base import UpdateRule
+
+
+def softmax_weights(
+    costs: torch.Tensor, temperature: float, normalize: Literal["none", "minmax", "std"] = "none"
+) -> torch.Tensor:
+    """w_i = exp(-C_i / lambda) / sum_j exp(-C_j / lambda), stable for any cost scale.
+
+    Args:
+        costs: (B, N); +inf entries get weight exactly 0.
+        temperature: lambda > 0.
+        normalize: rescale costs per step first: "minmax" to [0, 1] over the finite costs,
+            "std" by their standard deviation, "none" raw.
+    Returns:
+        weights (B, N), each row summing to 1.
+    """
+    finite = torch.isfinite(costs)
+    if normalize != "none":
+        fill = torch.zeros_like(costs)
+        big = torch.full_like(costs, torch.inf)
+        low = torch.where(finite, costs, big).amin(-1, keepdim=True)
+        high = torch.where(finite, costs, -big).amax(-1, keepdim=True)
+        if normalize == "minmax":
+            scale = (high - low).clamp_min(1e-12)
+        else:
+            count = finite.sum(-1, keepdim=True).clamp_min(1)
+            centred = torch.where(finite, costs - low, fill)
+            mean = centred.sum(-1, keepdim=True) / count
+            var = torch.where(finite, (centred - mean) ** 2, fill).sum(-1, keepdim=True) / count
+            scale = var.sqrt().clamp_min(1e-12)
+        costs = torch.where(finite, (costs - low) / scale, costs)
+    # softmax subtracts the row max of the logits (log-sum-exp) and maps -inf logits to 0.
+    return torch.softmax(-costs / temperature, dim=-1)
+
+
+@dataclass
+class MPPIConfig:
+    """Parameters of :class:`MPPIUpdate`."""
+
+    temperature: float = 1.0
+    """lambda in the sample weights; small picks the best sample, large averages them."""
+    step_size: float = 1.0
+    """gamma_mu, mean step size (1 = classic MPPI)."""
+    cov_step_size: float = 0.0
+    """gamma_sigma, covariance step size (0 = fixed covariance, as in the paper)."""
+    normalize_costs: Literal["none", "minmax", "std"] = "none"
+    """Rescale each step's costs before the softmax (makes the temperature scale-free)."""
+    min_cov: float = 1e-6
+    """Floor on the adapted covariance (only used when cov_step_size > 0)."""
+
+    def __post_init__(self):
+        if self.temperature <= 0:
+            raise ConfigError(f"temperature must be > 0, got {self.temperature}")
+        for name in ("step_size", "cov_step_size"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ConfigError(f"{name} must be in [0, 1], got {value}")
+
+
+class MPPIUpdate(UpdateRule):
+    """mu = (1 - g_mu) mu~ + g_mu sum_i w_i U_i;
+    Sigma = (1 - g_sigma) Sigma~ + g_sigma sum_i w_i (U_i - mu~)^2 (diagonal)."""
+
+    Config = MPPIConfig
+
+    def weights(self, costs: torch.Tensor) -> torch.Tensor:
+        """Sample weights, (B, N)."""
+        return softmax_weights(costs, self.config.temperature, self.config.normalize_costs)
+
+    def _update(self, mean, cov, costs, samples, state):
+        w = self.weights(costs)[:, :, None, None]  # (B, N, 1, 1)
+        weighted_mean = (w * samples).sum(1)
+        gamma = self.config.step_size
+        new_mean = (1.0 - gamma) * mean + gamma * weighted_mean
+        if self.config.cov_step_size > 0:
+            spread = (w * (samples - mean[:, None]) ** 2).sum(1)
+            g = self.config.cov_step_size
+            cov = ((1.0 - g) * cov + g * spread).clamp_min(self.config.min_cov)
+        return new_mean, cov, state
