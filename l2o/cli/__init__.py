@@ -1,0 +1,65 @@
+"""The ``l2o`` command line. Each subcommand lives in its own module of this package,
+exposing ``add_parser(subparsers)``, which registers an ``argparse`` parser whose
+``func(args) -> int`` runs it. Errors a user can fix (:class:`~l2o.config.ConfigError`,
+unknown plugins) print one line, not a traceback, and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from l2o.config import ConfigError
+from l2o.registry import PluginLoadError, UnknownPluginError
+
+#: Subcommand modules, in the order ``l2o --help`` lists them.
+COMMANDS = [
+    "l2o.cli.eval_cmd",
+    "l2o.cli.tune_cmd",
+    "l2o.cli.train_cmd",
+    "l2o.cli.bench_cmd",
+    "l2o.cli.plugins_cmd",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="l2o", description="Learned sampling-based model predictive control."
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # a subcommand not written yet
+                continue
+            raise
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (ConfigError, UnknownPluginError, PluginLoadError) as exc:
+        print(f"l2o {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"l2o {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
