@@ -48,7 +48,8 @@ class UnknownPluginError(KeyError):
     def __init__(self, kind: str, name: str, installed: list[str]):
         self.kind, self.name, self.installed = kind, name, installed
         choices = ", ".join(installed) if installed else "(none installed)"
-        super().__init__(f"unknown {kind[:-1] if kind.endswith('s') else kind} {name!r}; installed: {choices}")
+        singular = {"dynamics": "dynamics", "kinds": "kind"}.get(kind, kind.removesuffix("s"))
+        super().__init__(f"unknown {singular} {name!r}; installed: {choices}")
 
     def __str__(self) -> str:  # KeyError would repr() the message
         return self.args[0]

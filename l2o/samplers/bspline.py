@@ -58,6 +58,8 @@ class BSplineConfig:
             raise ConfigError(
                 f"num_knots must be >= degree + 1 = {self.degree + 1}, got {self.num_knots}"
             )
+        # Check the base spec now, so a bad base name or key fails with the config.
+        resolve("samplers", self.base, "base")
 
 
 class BSplineSampler(Sampler):

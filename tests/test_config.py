@@ -1,0 +1,221 @@
+"""Every config error fails in ``experiment_config`` with one ConfigError naming the key."""
+
+from __future__ import annotations
+
+import pytest
+
+from l2o.api import experiment_config
+from l2o.config import ConfigError, apply_overrides, build, parse_override
+from l2o.controller import MPCConfig
+
+
+def error_of(config, overrides=()) -> str:
+    with pytest.raises(ConfigError) as exc:
+        experiment_config(config, overrides)
+    return str(exc.value)
+
+
+def test_defaults_are_valid():
+    config = experiment_config({})
+    assert config.task["name"] == "cartpole"
+    assert config.sampler["name"] == "bspline"
+    assert config.update["name"] == "mppi"
+
+
+# -- unknown component names: the message lists the installed names ---------------------
+
+
+@pytest.mark.parametrize(
+    "config,key,installed",
+    [
+        (
+            {"sampler": {"name": "nosuch"}},
+            "sampler.name",
+            ["halton", "gaussian", "sobol", "bspline"],
+        ),
+        ({"update": {"name": "nosuch"}}, "update.name", ["mppi", "cem"]),
+        ({"task": {"name": "nosuch"}}, "task.name", ["cartpole"]),
+        ({"dynamics": {"name": "nosuch"}}, "dynamics.name", ["cartpole"]),
+        ({"costs": [{"name": "nosuch"}]}, "costs[0].name", ["cartpole_swingup", "control_effort"]),
+        (
+            {"sampler": {"name": "bspline", "base": {"name": "nosuch"}}},
+            "base.name",
+            ["halton", "gaussian", "sobol"],
+        ),
+        ({"update": {"temperature": 1.0}}, "update", ["mppi", "cem"]),  # no name at all
+    ],
+)
+def test_unknown_component_name(config, key, installed):
+    message = error_of(config)
+    assert key in message
+    assert "nosuch" in message or "missing 'name'" in message
+    for name in installed:
+        assert name in message
+
+
+# -- unknown keys: the message lists the valid keys --------------------------------------
+
+
+@pytest.mark.parametrize(
+    "config,key,valid",
+    [
+        ({"contoller": {}}, "contoller", ["controller", "sampler", "update", "task"]),
+        ({"controller": {"num_sample": 4}}, "controller.num_sample", ["num_samples", "horizon"]),
+        (
+            {"update": {"name": "mppi", "temprature": 1.0}},
+            "update.temprature",
+            ["temperature", "step_size"],
+        ),
+        ({"update": {"name": "cem", "elite": 0.1}}, "update.elite", ["elite_fraction"]),
+        (
+            {"sampler": {"name": "halton", "scrambled": True}},
+            "sampler.scrambled",
+            ["scramble", "skip"],
+        ),
+        ({"sampler": {"name": "bspline", "knots": 5}}, "sampler.knots", ["num_knots", "degree"]),
+        (
+            {"sampler": {"name": "bspline", "base": {"name": "halton", "bogus": 1}}},
+            "base.bogus",
+            ["scramble"],
+        ),
+        (
+            {"task": {"name": "cartpole", "dynamics": {"dtt": 0.1}}},
+            "task.dynamics.dtt",
+            ["dt", "gravity"],
+        ),
+        ({"task": {"name": "cartpole", "episode_len": 10}}, "task.episode_len", ["episode_length"]),
+        ({"eval": {"sample": [8]}}, "eval.sample", ["samples"]),
+    ],
+)
+def test_unknown_key(config, key, valid):
+    message = error_of(config)
+    assert f"unknown key {key}" in message
+    for name in valid:
+        assert name in message
+
+
+# -- wrong types ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "config,key",
+    [
+        ({"controller": {"num_samples": "eight"}}, "controller.num_samples"),
+        ({"controller": {"num_samples": 4.5}}, "controller.num_samples"),
+        ({"controller": {"num_samples": True}}, "controller.num_samples"),
+        ({"controller": {"horizon": None}}, "controller.horizon"),
+        ({"controller": {"noise_std": "big"}}, "controller.noise_std"),
+        ({"controller": {"tail": "wrap"}}, "controller.tail"),
+        ({"controller": {"include_mean": "yes"}}, "controller.include_mean"),
+        ({"update": {"name": "mppi", "temperature": "hot"}}, "update.temperature"),
+        ({"update": {"name": "mppi", "normalize_costs": "max"}}, "update.normalize_costs"),
+        ({"sampler": {"name": "bspline", "normalize": "yes"}}, "sampler.normalize"),
+        ({"sampler": 5}, "sampler"),
+        ({"task": {"name": "cartpole", "dynamics": {"dt": "fast"}}}, "task.dynamics.dt"),
+        ({"costs": [{"name": "control_effort", "weight": "x"}]}, "costs[0].weight"),
+        ({"costs": ["control_effort"]}, "costs[0]"),
+        ({"eval": {"samples": "8,4"}}, "eval.samples"),
+        ({"device": 3}, "device"),
+    ],
+)
+def test_wrong_type(config, key):
+    message = error_of(config)
+    assert message.startswith(key), message
+
+
+# -- non-positive sample counts and horizons ---------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "config,key",
+    [
+        ({"controller": {"num_samples": 0}}, "num_samples"),
+        ({"controller": {"num_samples": -4}}, "num_samples"),
+        ({"controller": {"horizon": 0}}, "horizon"),
+        ({"controller": {"horizon": -1}}, "horizon"),
+        ({"eval": {"samples": [8, 0, 2]}}, "eval.samples"),
+        ({"eval": {"samples": [-2]}}, "eval.samples"),
+    ],
+)
+def test_non_positive_sample_count_or_horizon(config, key):
+    message = error_of(config)
+    assert key in message
+    assert ">= 1" in message
+
+
+@pytest.mark.parametrize(
+    "override,key",
+    [
+        ("controller.num_samples=0", "num_samples"),
+        ("controller.horizon=0", "horizon"),
+        ("controller.horizon=ten", "controller.horizon"),
+        ("update.temperature=0", "temperature"),
+        ("update.temprature=1", "update.temprature"),
+        ("sampler.name=nosuch", "sampler.name"),
+    ],
+)
+def test_errors_through_overrides(override, key):
+    base = {"update": {"name": "mppi"}, "sampler": {"name": "halton"}}
+    assert key in error_of(base, [override])
+
+
+@pytest.mark.parametrize(
+    "config,key",
+    [
+        ({"update": {"name": "mppi", "temperature": 0}}, "temperature"),
+        ({"update": {"name": "mppi", "step_size": 2}}, "step_size"),
+        ({"update": {"name": "cem", "elite_fraction": 0}}, "elite_fraction"),
+        ({"sampler": {"name": "bspline", "num_knots": 2}}, "num_knots"),
+        ({"sampler": {"name": "halton", "skip": 0}}, "skip"),
+        ({"controller": {"noise_std": 0}}, "noise_std"),
+        ({"controller": {"noise_std": [1.0, -1.0]}}, "noise_std"),
+        ({"task": {"name": "cartpole", "dynamics": {"dt": 0}}}, "dt"),
+    ],
+)
+def test_invalid_values(config, key):
+    assert key in error_of(config)
+
+
+def test_config_errors_are_value_errors_not_tracebacks():
+    # One exception type for the CLI to catch and print.
+    assert issubclass(ConfigError, ValueError)
+
+
+# -- the building blocks ------------------------------------------------------------------
+
+
+def test_build_accepts_ints_for_floats_and_keeps_defaults():
+    cfg = build(MPCConfig, {"noise_std": 2, "num_samples": 16}, prefix="controller")
+    assert cfg.noise_std == 2.0 and isinstance(cfg.noise_std, float)
+    assert cfg.num_samples == 16 and cfg.horizon == MPCConfig().horizon
+
+
+def test_overrides_parse_yaml_values_and_nest():
+    assert parse_override("update.temperature=0.5") == (["update", "temperature"], 0.5)
+    assert parse_override("eval.samples=[8, 4]") == (["eval", "samples"], [8, 4])
+    assert parse_override("sampler.name=halton") == (["sampler", "name"], "halton")
+    out = apply_overrides({"update": {"name": "mppi"}}, ["update.temperature=2", "a.b.c=true"])
+    assert out == {"update": {"name": "mppi", "temperature": 2}, "a": {"b": {"c": True}}}
+    for bad in ["novalue", "=3", "a..b=1"]:
+        with pytest.raises(ConfigError):
+            parse_override(bad)
+    config = experiment_config(
+        {"update": {"name": "mppi"}}, ["controller.num_samples=4", "update.temperature=0.25"]
+    )
+    assert config.controller["num_samples"] == 4
+    assert config.update["temperature"] == 0.25
+
+
+def test_yaml_file_errors(tmp_path):
+    from l2o.config import load_yaml
+
+    with pytest.raises(ConfigError, match="not found"):
+        experiment_config(str(tmp_path / "missing.yaml"))
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("controller: [unclosed\n")
+    with pytest.raises(ConfigError, match="YAML"):
+        load_yaml(bad)
+    good = tmp_path / "good.yaml"
+    good.write_text("controller:\n  num_samples: 0\n")
+    with pytest.raises(ConfigError, match="num_samples"):
+        experiment_config(str(good))
