@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from l2o.costs.base import Cost
@@ -71,12 +71,23 @@ class ModelEnv(EnvBase):
             device=device,
         )
         self.reward_spec = Unbounded(shape=(*b, 1), device=device)
+        # The env emits "truncated" too, so the done spec must declare it (check_env_specs).
+        flag = Categorical(2, shape=(*b, 1), dtype=torch.bool, device=device)
+        self.done_spec = Composite(
+            done=flag.clone(),
+            terminated=flag.clone(),
+            truncated=flag.clone(),
+            shape=b,
+            device=device,
+        )
 
     def draw_initial_states(self, count: int) -> tuple[torch.Tensor, torch.Tensor]:
         """The next ``count`` episodes' initial states, (count, S), and their indices."""
         ids = torch.arange(self._next_episode, self._next_episode + count)
         self._next_episode += count
-        states = torch.stack([self.initial_state(episode_generator(self.episode_seed, int(i))) for i in ids])
+        states = torch.stack(
+            [self.initial_state(episode_generator(self.episode_seed, int(i))) for i in ids]
+        )
         return states.to(device=self.device, dtype=torch.float32), ids
 
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
@@ -114,9 +125,7 @@ class ModelEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").to(self._state.dtype)
         state = self.dynamics.step(self._state, action)
-        running = self.cost.running(
-            state[:, None, None], action[:, None, None], None
-        )[:, 0, 0]
+        running = self.cost.running(state[:, None, None], action[:, None, None], None)[:, 0, 0]
         self._state, self._steps = state, self._steps + 1
         return TensorDict(
             {
