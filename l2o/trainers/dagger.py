@@ -1,0 +1,770 @@
+"""DAgger for learned update rules (the paper's Algorithms 1 and 2), and shared machinery.
+
+One run trains a learner for each requested sample count M (``learner_samples``):
+
+1. **Bootstrap** (shared by every M): ``bootstrap_episodes`` expert-only episodes from the
+   task's training seed, run as batches of environments. The last ``val_fraction`` of them
+   are the held-out validation set, which stays fixed (DAgger rows only ever go to training).
+2. **Iteration 0**: fit the network on the bootstrap training rows (a behaviour-cloning
+   start, so the learner of iteration 1 is not random).
+3. **Iterations k = 1..K**: R rollouts as *one* batch of R environments. Every step the
+   expert (MPPI, N samples) updates the shifted distribution to get its label; the learner
+   reads the costs of the first M of the same N samples (plus the optional shifted-mean and
+   previous-best candidates) and proposes its own update; each environment executes the
+   expert's with probability beta_k = p^k (drawn per step, as Algorithm 2 does, or per
+   episode) and the learner's otherwise. Rows are aggregated and the network refitted with
+   Adam; the best network on the validation set is carried into the next iteration.
+
+Rows (one per environment and control step) are TensorDicts in TorchRL replay buffers on
+disk (``ReplayBuffer`` + ``LazyMemmapStorage``, memory-mapped): ``shifted_mean``,
+``shifted_cov`` (H, A), ``costs`` (N') the costs of all expert candidates (the learner's
+M' are a fixed subset of columns, so the bootstrap serves every M), ``expert_mean``,
+``expert_cov`` (H, A), ``use_expert`` () and ``episode``/``step`` ().
+
+Crash safety: after every iteration the buffers' metadata is dumped and a checkpoint
+(network, optimiser, rows committed, iteration, RNG states, history) replaces the old one
+atomically (``os.replace``). ``fit(resume=True)`` truncates each buffer to its committed
+row count and redoes the interrupted iteration from its own seeds, so no row is lost or
+duplicated. Every random draw of iteration k comes from generators seeded by
+(seed, M, k), which makes a resumed run take the same path as an uninterrupted one.
+
+Files in ``run_dir``: ``bootstrap/`` (buffers, ``state.pt``), ``M{m}/`` (``data/``,
+``checkpoint.pt``, ``final.pt``, ``history.json``, ``loss_curve.png``) and
+``learned.yaml`` -- per-sample-count overrides in ``l2o tune``'s format, so
+``l2o eval`` picks the right checkpoint (and the expert's controller settings) per N.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import torch
+import yaml
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import LazyMemmapStorage, ReplayBuffer
+from tqdm.auto import tqdm
+
+from l2o.api import ExperimentConfig, build_controller, experiment_config, make_task, merge
+from l2o.component import resolve
+from l2o.config import ConfigError, to_dict
+from l2o.controller import MPCController
+from l2o.shift import shift
+from l2o.trainers.base import Trainer
+from l2o.updates.learned import LearnedUpdate, atomic_save, checkpoint_payload
+
+logger = logging.getLogger(__name__)
+# torchrl logs every storage initialisation at INFO; that is noise inside a progress bar.
+logging.getLogger("torchrl").setLevel(logging.WARNING)
+
+#: Keys of one dataset row.
+ROW_KEYS = ("shifted_mean", "shifted_cov", "costs", "expert_mean", "expert_cov")
+
+
+@dataclass
+class ImitationConfig:
+    """Parameters shared by the imitation trainers (``bc`` and ``dagger``)."""
+
+    learner_samples: list[int] = field(default_factory=lambda: [4])
+    """M: the learner's sample counts; one network is trained per count (each M <= N)."""
+    expert_samples: int | None = None
+    """N: the expert's sample count (default: the experiment's ``controller.num_samples``)."""
+    expert: dict = field(default_factory=dict)
+    """Experiment-config overrides for the expert only (e.g. a temperature tuned for N).
+    The learner inherits the expert's controller and sampler, only with M samples."""
+    learner: dict = field(default_factory=lambda: {"name": "learned"})
+    """Update-rule spec of the learner: ``learned``, ``learned_plain`` or
+    ``learned_weights`` with its architecture fields (hidden, dropout, learn_cov...)."""
+    bootstrap_episodes: int = 1024
+    """Expert-only episodes collected first (paper: 1024)."""
+    val_fraction: float = 0.1
+    """Fraction of the bootstrap episodes held out as the fixed validation set."""
+    rollout_batch: int = 128
+    """Environments run side by side while bootstrapping (memory vs. speed)."""
+    epochs: int = 1000
+    """Passes over the aggregate per iteration (paper: 1000)."""
+    max_steps: int | None = None
+    """Cap on gradient steps per iteration (compute matching); None: epochs decide."""
+    batch_size: int = 8
+    """Minibatch rows (paper: 8)."""
+    lr: float = 1e-3
+    """Adam learning rate (paper: 1e-3 for Cartpole)."""
+    weight_decay: float = 0.0
+    """Adam weight decay."""
+    val_every: int = 1
+    """Validate (and keep the best network) every this many epochs, and at the end."""
+    seed: int = 0
+    """Seeds mixing draws, shuffling and dropout (episodes come from the task's train seed)."""
+    progress: bool = True
+    """Show tqdm progress bars (ETA, running validation loss)."""
+
+    def __post_init__(self):
+        if not self.learner_samples or any(m < 1 for m in self.learner_samples):
+            raise ConfigError(f"learner_samples must be counts >= 1, got {self.learner_samples}")
+        if self.expert_samples is not None and self.expert_samples < 1:
+            raise ConfigError(f"expert_samples must be >= 1, got {self.expert_samples}")
+        if self.bootstrap_episodes < 2:
+            raise ConfigError(f"bootstrap_episodes must be >= 2, got {self.bootstrap_episodes}")
+        if not 0.0 < self.val_fraction < 1.0:
+            raise ConfigError(f"val_fraction must be in (0, 1), got {self.val_fraction}")
+        for name in ("rollout_batch", "epochs", "batch_size", "val_every"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        if self.lr <= 0:
+            raise ConfigError(f"lr must be > 0, got {self.lr}")
+
+
+@dataclass
+class DAggerConfig(ImitationConfig):
+    """Parameters of :class:`DAggerTrainer` (and those of :class:`ImitationConfig`)."""
+
+    iterations: int = 20
+    """K, DAgger iterations after the bootstrap (paper: 20)."""
+    rollouts: int = 128
+    """R, episodes per iteration, run as one batch of environments (paper: 128)."""
+    beta: float = 0.8
+    """p in the mixing schedule beta_k = p^k (paper: 0.8)."""
+    mixing: Literal["step", "episode"] = "step"
+    """Draw the expert-or-learner decision every step (Algorithm 2) or once per episode."""
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.iterations < 0:
+            raise ConfigError(f"iterations must be >= 0, got {self.iterations}")
+        if self.rollouts < 1:
+            raise ConfigError(f"rollouts must be >= 1, got {self.rollouts}")
+        if not 0.0 <= self.beta <= 1.0:
+            raise ConfigError(f"beta must be in [0, 1], got {self.beta}")
+
+
+def beta_schedule(p: float, iterations: int) -> list[float]:
+    """[beta_1, ..., beta_K] with beta_k = p^k (iteration 0, the bootstrap, is beta = 1)."""
+    return [p**k for k in range(1, iterations + 1)]
+
+
+def _seed(*parts: int) -> int:
+    """A 63-bit seed from integers (stable across processes, unlike ``hash``)."""
+    value = 0
+    for p in parts:
+        value = (value * 1_000_003 + int(p) + 1) % (2**63 - 1)
+    return value
+
+
+def make_buffer(path: Path, max_size: int) -> ReplayBuffer:
+    """A TorchRL replay buffer memory-mapped under ``path/storage`` (dumps are zero-copy)."""
+    storage = LazyMemmapStorage(max_size, scratch_dir=path / "storage", existsok=True)
+    return ReplayBuffer(storage=storage, batch_size=1)
+
+
+def commit_buffer(buffer: ReplayBuffer, path: Path) -> None:
+    """Write the buffer's metadata next to its memmaps (the data is already on disk)."""
+    if len(buffer):
+        buffer.dumps(path)
+
+
+def restore_buffer(path: Path, max_size: int, rows: int) -> ReplayBuffer:
+    """Reopen a buffer and truncate it to ``rows`` committed rows (later ones are redone)."""
+    buffer = make_buffer(path, max_size)
+    if rows == 0:
+        return buffer
+    if not (path / "storage" / "storage_metadata.json").is_file():
+        raise ConfigError(f"cannot resume: the dataset under {path} is missing")
+    buffer.loads(path)
+    if len(buffer) < rows:
+        raise ConfigError(
+            f"cannot resume: {path} holds {len(buffer)} rows, the checkpoint committed {rows}"
+        )
+    # Rows written after the last checkpoint belong to the interrupted iteration, which
+    # is redone from its seeds: rewind the storage length and the writer's cursor.
+    buffer.storage._len = rows
+    buffer._writer._cursor = rows
+    return buffer
+
+
+def buffer_rows(buffer: ReplayBuffer, rows: int) -> TensorDictBase:
+    """The first ``rows`` rows, copied into memory (training reads them many times)."""
+    if rows == 0:
+        raise ValueError("empty buffer")
+    return buffer.storage[:rows].clone()
+
+
+class DAggerTrainer(Trainer):
+    """Trains learned update rules by DAgger (module docstring). ``fit`` returns the
+    final checkpoint of the last sample count; ``run_dir/learned.yaml`` names all."""
+
+    Config = DAggerConfig
+    #: Name written into ``learned.yaml`` and logs.
+    label = "dagger"
+
+    def __init__(self, config: DAggerConfig, experiment: ExperimentConfig | Any, run_dir):
+        super().__init__(config, experiment, run_dir)
+        if not isinstance(experiment, ExperimentConfig):
+            experiment = experiment_config(experiment)
+        self.experiment = experiment
+        self.task = make_task(experiment)
+        expert_raw = merge(to_dict(experiment), config.expert)
+        n = config.expert_samples or experiment.controller.get("num_samples")
+        self.expert_config = experiment_config(expert_raw)
+        self.expert = build_controller(
+            self.expert_config, task=self.task, **({"num_samples": n} if n else {})
+        )
+        self.expert.eval()
+        self.n = self.expert.config.num_samples
+        too_many = [m for m in config.learner_samples if m > self.n]
+        if too_many:
+            raise ConfigError(
+                f"train.learner_samples: {too_many[0]} > the expert's {self.n} samples; the "
+                "learner sees a prefix of the expert's sample set"
+            )
+        self.extras = int(self.expert.config.include_mean) + int(self.expert.config.include_best)
+        self.learner_cls, self.learner_cfg = resolve("updates", config.learner, "train.learner")
+        if not issubclass(self.learner_cls, LearnedUpdate):
+            raise ConfigError(
+                f"train.learner.name: {config.learner.get('name')!r} is not a learned update"
+            )
+        if self.learner_cfg.checkpoint is not None:
+            logger.info("train.learner.checkpoint is ignored: training starts fresh")
+            self.learner_cfg.checkpoint = None
+        if torch.device(experiment.device).type != "cpu":
+            self.expert.to(experiment.device)
+        self.device = torch.device(experiment.device)
+
+    # -- sizes ----------------------------------------------------------------------------
+    @property
+    def episode_length(self) -> int:
+        return self.task.episode_length
+
+    def bootstrap_split(self) -> tuple[int, int]:
+        """(training, validation) bootstrap episodes."""
+        total = self.config.bootstrap_episodes
+        val = min(max(1, round(total * self.config.val_fraction)), total - 1)
+        return total - val, val
+
+    def iteration_episodes(self) -> list[int]:
+        """Episodes collected by DAgger iterations 1..K."""
+        return [self.config.rollouts] * self.config.iterations
+
+    def learner_columns(self, m: int) -> torch.Tensor:
+        """Indices of the learner's M' candidates among the expert's N': the first M
+        samples, then the extra candidates (shifted mean, previous best) the expert has."""
+        return torch.cat([torch.arange(m), torch.arange(self.n, self.n + self.extras)])
+
+    def make_learner(self, m: int) -> LearnedUpdate:
+        return self.learner_cls(
+            copy.deepcopy(self.learner_cfg),
+            m + self.extras,
+            self.expert.config.horizon,
+            self.expert.action_dim,
+        ).to(self.device)
+
+    # -- rollouts (Algorithm 2) ----------------------------------------------------------
+    @torch.no_grad()
+    def collect(
+        self,
+        num_episodes: int,
+        seed: int,
+        first_episode: int,
+        beta: float,
+        learner: LearnedUpdate | None,
+        m: int | None,
+        generator: torch.Generator,
+        desc: str = "collect",
+    ) -> TensorDict:
+        """Run ``num_episodes`` episodes as one batch; return their rows, (B * T,).
+
+        Args:
+            num_episodes: B, environments side by side.
+            seed: the task's episode seed; episodes ``first_episode .. + B - 1`` of it run.
+            first_episode: index of the first episode (so chunks never repeat one).
+            beta: probability of executing the expert's update (1: expert only).
+            learner: the learned rule (needed when beta < 1).
+            m: the learner's sample count M.
+            generator: draws the mixing decisions.
+        """
+        ctrl: MPCController = self.expert
+        task = self.task
+        env = task.make_env(num_episodes, seed, self.device)
+        if hasattr(env, "_next_episode"):  # ModelEnv: start at episode first_episode
+            env._next_episode = first_episode
+        elif first_episode:  # other plants: a distinct seed per chunk
+            env.set_seed(_seed(seed, first_episode))
+        td = env.reset()
+        ctrl.reset(td)
+        states = [td.get(task.state_key)]
+        b = num_episodes
+        cols = self.learner_columns(m).to(self.device) if m is not None else None
+        mixing = getattr(self.config, "mixing", "step")
+        if mixing == "episode":
+            episode_choice = torch.rand(b, generator=generator) <= beta
+        rows: list[dict[str, torch.Tensor]] = []
+        cfg = ctrl.config
+        fill = torch.as_tensor(cfg.init_mean, dtype=torch.float32).expand(ctrl.action_dim)
+        init_cov = torch.as_tensor(cfg.noise_std, dtype=torch.float32).expand(ctrl.action_dim) ** 2
+        fill, init_cov = fill.to(self.device), init_cov.to(self.device)
+        arange = torch.arange(b, device=self.device)
+        bar = tqdm(
+            total=task.episode_length,
+            desc=desc,
+            unit="step",
+            leave=False,
+            disable=not self.config.progress,
+        )
+        for _ in range(task.episode_length):
+            state = td.get(task.state_key)
+            mpc = td.get("mpc")
+            mean, cov, best = mpc.get("mean"), mpc.get("cov"), mpc.get("best")
+            # One sample set for both: the expert's N; the learner reads a prefix of it.
+            controls = ctrl.candidates(ctrl.sample_controls(mean, cov), mean, best)
+            costs = ctrl.evaluate(state, controls, ctrl.context(td))
+            expert = ctrl.update_rule.update(mean, cov, costs, controls)
+            new_mean, new_cov = expert.mean, expert.cov
+            use_expert = torch.ones(b, dtype=torch.bool, device=self.device)
+            action_controls, action_costs = controls, costs
+            if beta < 1.0:
+                l_costs, l_controls = costs[:, cols], controls[:, cols]
+                learned = learner.update(mean, cov, l_costs, l_controls)
+                if mixing == "episode":
+                    use_expert = episode_choice.to(self.device)
+                else:
+                    use_expert = (torch.rand(b, generator=generator) <= beta).to(self.device)
+                pick = use_expert[:, None, None]
+                new_mean = torch.where(pick, expert.mean, learned.mean)
+                new_cov = torch.where(pick, expert.cov, learned.cov)
+                if cfg.action == "best":
+                    # The learner's "best" is the cheapest of the candidates it saw.
+                    inf = torch.full_like(costs, torch.inf)
+                    seen = inf.clone()
+                    seen[:, cols] = 0.0
+                    masked = torch.where(use_expert[:, None], costs, costs + seen)
+                    action_costs = torch.where(torch.isfinite(masked), masked, inf)
+            action = ctrl.first_action(new_mean, new_cov, action_controls, action_costs)
+            rows.append(
+                {
+                    "shifted_mean": mean,
+                    "shifted_cov": cov,
+                    "costs": costs,
+                    "expert_mean": expert.mean,
+                    "expert_cov": expert.cov,
+                    "use_expert": use_expert,
+                }
+            )
+            idx = costs.nan_to_num(torch.inf).argmin(-1)
+            best_now = controls[arange, idx]
+            tail = cfg.tail
+            td.set(
+                "mpc",
+                TensorDict(
+                    {
+                        "mean": shift(new_mean, tail, fill),
+                        "cov": shift(new_cov, "init" if tail == "zero" else tail, init_cov),
+                        "best": shift(best_now, tail, fill),
+                    },
+                    batch_size=[b],
+                ),
+            )
+            td.set("action", action)
+            mpc_now = td.get("mpc")
+            out = env.step(td.select("action", *(td.keys() - {"next", "mpc"})))
+            td = out.get("next")
+            td.set("mpc", mpc_now)
+            states.append(td.get(task.state_key))
+            bar.update(1)
+        bar.close()
+        data = TensorDict(
+            {k: torch.stack([r[k] for r in rows], 1) for k in rows[0]}, batch_size=[b, len(rows)]
+        )
+        data.set("episode", (first_episode + arange)[:, None].expand(b, len(rows)).cpu().clone())
+        data.set("step", torch.arange(len(rows))[None].expand(b, len(rows)).clone())
+        record = TensorDict({"state": torch.stack(states, 1)}, batch_size=[b])
+        self.last_success = float(task.success(record).float().mean())
+        return data.reshape(-1).cpu()
+
+    # -- bootstrap (shared by every M) ---------------------------------------------------
+    def bootstrap(self, resume: bool) -> tuple[ReplayBuffer, ReplayBuffer, int, int]:
+        """Collect (or reopen) the expert-only bootstrap; returns buffers and row counts."""
+        root = self.run_dir / "bootstrap"
+        state_path = root / "state.pt"
+        n_train, n_val = self.bootstrap_split()
+        t = self.episode_length
+        if state_path.is_file():
+            state = torch.load(state_path, weights_only=False)
+            if state.get("done"):
+                train = restore_buffer(root / "train", n_train * t, state["train_rows"])
+                val = restore_buffer(root / "val", n_val * t, state["val_rows"])
+                return train, val, state["train_rows"], state["val_rows"]
+        # Incomplete or absent: collect from scratch (bootstrap rows are committed at once).
+        if root.exists():
+            shutil.rmtree(root)
+        root.mkdir(parents=True)
+        train = make_buffer(root / "train", n_train * t)
+        val = make_buffer(root / "val", n_val * t)
+        seed = self.task.seeds.train
+        chunk = self.config.rollout_batch
+        total = n_train + n_val
+        start = time.perf_counter()
+        generator = torch.Generator().manual_seed(_seed(self.config.seed, 0))
+        for first in range(0, total, chunk):
+            count = min(chunk, total - first)
+            rows = self.collect(
+                count,
+                seed,
+                first,
+                1.0,
+                None,
+                None,
+                generator,
+                desc=f"bootstrap {first + count}/{total}",
+            )
+            episode = rows.get("episode")
+            is_val = episode >= n_train  # the last episodes are the validation set
+            if (~is_val).any():
+                train.extend(rows[~is_val])
+            if is_val.any():
+                val.extend(rows[is_val])
+        commit_buffer(train, root / "train")
+        commit_buffer(val, root / "val")
+        atomic_save(
+            {
+                "done": True,
+                "train_rows": len(train),
+                "val_rows": len(val),
+                "seconds": time.perf_counter() - start,
+            },
+            state_path,
+        )
+        logger.info(
+            "bootstrap: %d train + %d validation rows in %.0f s",
+            len(train),
+            len(val),
+            time.perf_counter() - start,
+        )
+        return train, val, len(train), len(val)
+
+    # -- training ------------------------------------------------------------------------
+    def _batches(self, data: TensorDictBase, cols: torch.Tensor):
+        return (
+            data.get("shifted_mean"),
+            data.get("shifted_cov"),
+            data.get("costs")[:, cols],
+            data.get("expert_mean"),
+            data.get("expert_cov"),
+        )
+
+    @torch.no_grad()
+    def validation_loss(self, learner: LearnedUpdate, val: TensorDictBase, cols) -> float:
+        """Mean imitation loss of the learner on the validation rows (dropout off)."""
+        net = learner.net
+        net.eval()
+        total, count = 0.0, 0
+        for chunk in val.split(4096):
+            mean, cov, costs, y_mean, y_cov = self._batches(chunk, cols)
+            out = learner.update(mean, cov, costs, torch.empty(0))
+            loss = net.target_loss(out.mean, out.cov, y_mean, y_cov)
+            total += float(loss.sum())
+            count += loss.shape[0]
+        return total / max(count, 1)
+
+    def train_network(
+        self,
+        learner: LearnedUpdate,
+        optimizer: torch.optim.Optimizer,
+        data: TensorDictBase,
+        val: TensorDictBase,
+        cols: torch.Tensor,
+        generator: torch.Generator,
+        desc: str,
+    ) -> dict[str, Any]:
+        """Adam on the aggregate; load the best network by validation loss at the end.
+
+        Returns the iteration's history: per validated epoch ``epoch``, ``train_loss``,
+        ``val_loss``, and ``best_val``, ``steps``, ``seconds``.
+        """
+        cfg = self.config
+        net = learner.net
+        start = time.perf_counter()
+        best_val = self.validation_loss(learner, val, cols)  # the carried-in network
+        best_state = copy.deepcopy(net.state_dict())
+        history = {"epoch": [], "train_loss": [], "val_loss": [], "start_val": best_val}
+        rows = data.batch_size[0]
+        steps = 0
+        mean, cov, costs, y_mean, y_cov = self._batches(data, cols)
+        bar = tqdm(total=cfg.epochs, desc=desc, unit="epoch", leave=False, disable=not cfg.progress)
+        bar.set_postfix(val=f"{best_val:.4g}")
+        running, seen = torch.zeros(()), 0
+        for epoch in range(1, cfg.epochs + 1):
+            net.train()
+            perm = torch.randperm(rows, generator=generator)
+            for i in range(0, rows, cfg.batch_size):
+                idx = perm[i : i + cfg.batch_size]
+                new_mean, new_cov = net(mean[idx], cov[idx], costs[idx])
+                loss = net.target_loss(new_mean, new_cov, y_mean[idx], y_cov[idx]).mean()
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                running += loss.detach() * idx.numel()
+                seen += idx.numel()
+                steps += 1
+                if cfg.max_steps is not None and steps >= cfg.max_steps:
+                    break
+            capped = cfg.max_steps is not None and steps >= cfg.max_steps
+            if epoch % cfg.val_every == 0 or epoch == cfg.epochs or capped:
+                val_loss = self.validation_loss(learner, val, cols)
+                train_loss = float(running) / max(seen, 1)
+                running, seen = torch.zeros(()), 0
+                history["epoch"].append(epoch)
+                history["train_loss"].append(train_loss)
+                history["val_loss"].append(val_loss)
+                if val_loss < best_val:
+                    best_val = val_loss
+                    best_state = copy.deepcopy(net.state_dict())
+                bar.set_postfix(
+                    train=f"{train_loss:.4g}", val=f"{val_loss:.4g}", best=f"{best_val:.4g}"
+                )
+            bar.update(1)
+            if capped:
+                break
+        bar.close()
+        net.load_state_dict(best_state)
+        net.eval()
+        history.update(best_val=best_val, steps=steps, seconds=time.perf_counter() - start)
+        return history
+
+    # -- one learner ---------------------------------------------------------------------
+    def fit_one(self, m: int, boot: tuple, resume: bool) -> Path:
+        """DAgger for sample count ``m``; returns its final checkpoint."""
+        cfg = self.config
+        boot_train, boot_val, boot_train_rows, boot_val_rows = boot
+        out = self.run_dir / f"M{m}"
+        ckpt_path = out / "checkpoint.pt"
+        t = self.episode_length
+        capacity = max(1, sum(self.iteration_episodes()) * t)
+        cols = self.learner_columns(m)
+        learner = self.make_learner(m)
+        optimizer = torch.optim.Adam(
+            learner.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
+        )
+        val = buffer_rows(boot_val, boot_val_rows)
+        start_iteration, rows, history = 0, 0, []
+        if resume and ckpt_path.is_file():
+            state = torch.load(ckpt_path, weights_only=False, map_location="cpu")
+            learner.net.load_state_dict(state["model"])
+            optimizer.load_state_dict(state["optimizer"])
+            torch.set_rng_state(state["rng"]["torch"])
+            start_iteration = state["iteration"] + 1
+            rows, history = state["rows"], state["history"]
+            buffer = restore_buffer(out / "data", capacity, rows)
+            logger.info(
+                "M=%d: resuming after iteration %d (%d DAgger rows)", m, state["iteration"], rows
+            )
+        else:
+            if (out / "data").exists():
+                shutil.rmtree(out / "data")
+            out.mkdir(parents=True, exist_ok=True)
+            buffer = make_buffer(out / "data", capacity)
+            boot_rows = buffer_rows(boot_train, boot_train_rows)
+            mean, cov, costs, _, _ = self._batches(boot_rows, cols)
+            # Statistics of the training set, fixed from here on (they are the network's
+            # input coordinates; moving them would silently change a trained network).
+            learner.net.fit_normalizer(mean, cov, costs)
+        betas = beta_schedule(getattr(cfg, "beta", 0.0), len(self.iteration_episodes()))
+        episodes = self.iteration_episodes()
+        total_iterations = len(episodes) + 1
+        for k in range(start_iteration, total_iterations):
+            it_start = time.perf_counter()
+            torch.manual_seed(_seed(cfg.seed, m, k, 1))  # dropout of this iteration
+            collected = 0
+            if k > 0:
+                gen = torch.Generator().manual_seed(_seed(cfg.seed, m, k, 2))
+                # Episode seeds: the task's train seed plus the iteration index.
+                new = self.collect(
+                    episodes[k - 1],
+                    self.task.seeds.train + k,
+                    0,
+                    betas[k - 1],
+                    learner,
+                    m,
+                    gen,
+                    desc=f"M={m} it {k}/{total_iterations - 1} rollouts",
+                )
+                buffer.extend(new)
+                collected = new.batch_size[0]
+                expert_share = float(new.get("use_expert").float().mean())
+                rollout_success = self.last_success
+            else:
+                expert_share, rollout_success = 1.0, None
+            data = buffer_rows(boot_train, boot_train_rows)
+            if len(buffer):
+                data = torch.cat([data, buffer_rows(buffer, len(buffer))], 0)
+            gen = torch.Generator().manual_seed(_seed(cfg.seed, m, k, 3))
+            record = self.train_network(
+                learner,
+                optimizer,
+                data,
+                val,
+                cols,
+                gen,
+                desc=f"M={m} it {k}/{total_iterations - 1} train",
+            )
+            record.update(
+                iteration=k,
+                beta=1.0 if k == 0 else betas[k - 1],
+                expert_share=expert_share,
+                rollout_success=rollout_success,
+                rows=data.batch_size[0],
+                new_rows=collected,
+                seconds_total=time.perf_counter() - it_start,
+            )
+            history.append(record)
+            logger.info(
+                "M=%d iteration %d: beta %.3f, rollout success %s, %d rows, val %.4g -> "
+                "best %.4g (%.0f s)",
+                m,
+                k,
+                record["beta"],
+                "-" if rollout_success is None else f"{100 * rollout_success:.0f}%",
+                record["rows"],
+                record["start_val"],
+                record["best_val"],
+                record["seconds_total"],
+            )
+            commit_buffer(buffer, out / "data")
+            atomic_save(
+                checkpoint_payload(
+                    learner.net,
+                    learner.plugin,
+                    {
+                        "iteration": k,
+                        "rows": len(buffer),
+                        "optimizer": optimizer.state_dict(),
+                        "rng": {"torch": torch.get_rng_state()},
+                        "history": history,
+                        "trainer": self.label,
+                        "config": to_dict(cfg),
+                    },
+                ),
+                ckpt_path,
+            )
+        final = atomic_save(
+            checkpoint_payload(
+                learner.net,
+                learner.plugin,
+                {
+                    "trainer": self.label,
+                    "history": history,
+                    "expert_samples": self.n,
+                    "learner_samples": m,
+                },
+            ),
+            out / "final.pt",
+        )
+        (out / "history.json").write_text(json.dumps(history, indent=1))
+        plot_history(history, out / "loss_curve.png", f"{self.label} M={m}")
+        return final
+
+    def eval_overrides(self, m: int, checkpoint: Path) -> dict:
+        """Config overrides that run the trained learner at M samples: its checkpoint and
+        the expert's controller and sampler (the distribution it was trained under)."""
+        controller = {
+            k: v
+            for k, v in to_dict(self.expert.config).items()
+            if k not in ("num_samples", "extra", "record_samples")
+        }
+        spec = {"name": self.learner_cls.plugin, "checkpoint": str(checkpoint.resolve())}
+        return {
+            "controller": controller,
+            "sampler": copy.deepcopy(self.expert_config.sampler),
+            "update": spec,
+        }
+
+    def write_overrides(self, finished: dict[int, Path]) -> Path:
+        """``learned.yaml``: per-N overrides in ``l2o tune``'s format (``samples: {N:
+        {config: ...}}``), for an eval method's ``tuned`` key."""
+        path = self.run_dir / "learned.yaml"
+        data = {
+            "trainer": self.label,
+            "expert_samples": self.n,
+            "samples": {
+                m: {"config": self.eval_overrides(m, p)}
+                for m, p in sorted(finished.items(), reverse=True)
+            },
+        }
+        tmp = path.with_suffix(".yaml.tmp")
+        tmp.write_text(yaml.safe_dump(data, sort_keys=False))
+        tmp.replace(path)
+        return path
+
+    def fit(self, resume: bool = False) -> Path:
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if not resume and any(self.run_dir.glob("M*/checkpoint.pt")):
+            raise ConfigError(
+                f"{self.run_dir} already holds a training run; pass --resume to continue it "
+                "or choose another --run-dir"
+            )
+        start = time.perf_counter()
+        boot = self.bootstrap(resume)
+        finished: dict[int, Path] = {}
+        final = None
+        for m in self.config.learner_samples:
+            done = self.run_dir / f"M{m}" / "final.pt"
+            if resume and done.is_file():
+                final = done
+            else:
+                final = self.fit_one(m, boot, resume)
+            finished[m] = final
+            self.write_overrides(finished)
+        logger.info(
+            "trained %s in %.0f s; overrides in %s",
+            ", ".join(f"M={m}" for m in finished),
+            time.perf_counter() - start,
+            self.run_dir / "learned.yaml",
+        )
+        return final
+
+
+def plot_history(history: list[dict], path: Path, title: str) -> Path | None:
+    """Loss curve PNG: training and validation loss against cumulative epochs."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:  # plotting is a convenience, never a reason to fail a run
+        logger.warning("matplotlib missing: no loss curve")
+        return None
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    offset = 0
+    for i, rec in enumerate(history):
+        epochs = [offset + e for e in rec["epoch"]]
+        ax.plot(
+            epochs, rec["train_loss"], color="tab:blue", lw=1, label="train" if i == 0 else None
+        )
+        ax.plot(
+            epochs,
+            rec["val_loss"],
+            color="tab:orange",
+            lw=1,
+            label="validation" if i == 0 else None,
+        )
+        if i:
+            ax.axvline(offset, color="0.8", lw=0.5)
+        offset = epochs[-1] if epochs else offset
+    ax.set_yscale("log")
+    ax.set_xlabel("epoch (grey lines: DAgger iterations)")
+    ax.set_ylabel("imitation loss")
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+__all__ = ["DAggerTrainer", "DAggerConfig", "ImitationConfig", "beta_schedule"]

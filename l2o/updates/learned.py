@@ -1,0 +1,376 @@
+"""The learned update rule (the paper's eq. ``learned_update_final``) and its ablations.
+
+The network m_phi sees the whole horizon at once:
+
+    g_mu, g_sigma, h_mu, h_sigma = m_phi(mu~, Sigma~, C(1:M))
+    mu    = (1 - g_mu)    * mu~    + g_mu    * h_mu
+    Sigma = (1 - g_sigma) * Sigma~ + g_sigma * h_sigma      (only with ``learn_cov``)
+
+with sigmoid gates. Its inputs are the flattened shifted mean (H * A), the flattened
+shifted covariance (H * A, as log-variance) and the M sample costs, each standardised with
+statistics of the training set that live in the network's buffers (so they travel with the
+weights in every checkpoint). The samples themselves are not an input: with a fixed sample
+set they are a deterministic function of (mu~, Sigma~).
+
+Plugins:
+
+* ``learned`` -- the gated network on costs (the paper's choice);
+* ``learned_plain`` -- ablation: an ungated MLP, mu = h_mu;
+* ``learned_weights`` -- ablation: softmax sample weights instead of costs as input.
+
+:class:`UpdateNet` is a plain ``torch.nn.Module`` on tensors; the :class:`LearnedUpdate`
+rule around it is the TensorDict boundary. A checkpoint is a dict with ``"meta"`` (the
+dimensions and architecture) and ``"model"`` (the network's state dict); trainers write it
+with :func:`save_checkpoint` and a config loads it by path::
+
+    update: {name: learned, checkpoint: runs/cartpole_l2o/M{num_samples}/final.pt}
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import torch
+from torch import nn
+
+from l2o.config import ConfigError
+from l2o.updates.base import UpdateRule
+from l2o.updates.mppi import softmax_weights
+
+logger = logging.getLogger(__name__)
+
+#: Version tag of the checkpoint layout written by :func:`save_checkpoint`.
+CHECKPOINT_FORMAT = "l2o-learned-update/1"
+#: Standardised network inputs are clipped to this range; a +inf cost maps to the top.
+INPUT_CLIP = 10.0
+
+CostInput = Literal["costs", "weights"]
+CostNorm = Literal["dataset", "relative"]
+
+
+@dataclass
+class NetSpec:
+    """Everything needed to rebuild an :class:`UpdateNet` (stored in checkpoints)."""
+
+    horizon: int
+    """H."""
+    action_dim: int
+    """A."""
+    num_samples: int
+    """M, the number of sample costs the network reads."""
+    hidden: int = 1024
+    """Width of both hidden layers."""
+    dropout: float = 0.1
+    """Dropout probability after each hidden layer."""
+    learn_cov: bool = False
+    """Also predict the covariance (gated like the mean)."""
+    gated: bool = True
+    """Gated (GRU-like) update; False gives the plain-MLP ablation."""
+    cost_input: CostInput = "costs"
+    """"costs": per-sample total costs; "weights": their softmax weights (ablation)."""
+    cost_norm: CostNorm = "dataset"
+    """"dataset": standardise raw costs with training-set statistics (the paper);
+    "relative": subtract each step's lowest cost first, then standardise."""
+    temperature: float = 1.0
+    """Softmax temperature of the "weights" input."""
+    min_cov: float = 1e-6
+    """Floor on a learned covariance."""
+
+
+class UpdateNet(nn.Module):
+    """m_phi: a 2-hidden-layer ReLU MLP with dropout, over the whole horizon jointly.
+
+    Normalisation statistics are buffers (``*_loc``/``*_scale``), set from training data
+    with :meth:`fit_normalizer`, so a state dict round trip restores them with the weights.
+
+    Shapes: B batch, H horizon, A action dim, M samples, D = H * A.
+    """
+
+    def __init__(self, spec: NetSpec):
+        super().__init__()
+        self.spec = spec
+        d = spec.horizon * spec.action_dim
+        heads = 2 if spec.gated else 1  # (h, g) or h only
+        out = heads * d * (2 if spec.learn_cov else 1)
+        self.mlp = nn.Sequential(
+            nn.Linear(2 * d + spec.num_samples, spec.hidden),
+            nn.ReLU(),
+            nn.Dropout(spec.dropout),
+            nn.Linear(spec.hidden, spec.hidden),
+            nn.ReLU(),
+            nn.Dropout(spec.dropout),
+            nn.Linear(spec.hidden, out),
+        )
+        # Start near "keep the warm start, propose the shifted mean": small last layer.
+        with torch.no_grad():
+            self.mlp[-1].weight.mul_(0.1)
+            self.mlp[-1].bias.zero_()
+        for name, size in (("mean", d), ("logcov", d), ("cost", 1)):
+            self.register_buffer(f"{name}_loc", torch.zeros(size))
+            self.register_buffer(f"{name}_scale", torch.ones(size))
+
+    # -- inputs -------------------------------------------------------------------------
+    def cost_features(self, costs: torch.Tensor) -> torch.Tensor:
+        """Raw per-sample features before standardisation: costs (B, M) -> (B, M).
+
+        +inf costs (failed samples) stay +inf for "costs" and get weight 0 for "weights".
+        """
+        spec = self.spec
+        if spec.cost_input == "weights":
+            return softmax_weights(costs, spec.temperature)
+        if spec.cost_norm == "relative":
+            finite = torch.isfinite(costs)
+            low = torch.where(finite, costs, torch.full_like(costs, torch.inf)).amin(-1, True)
+            return costs - low.nan_to_num(0.0, posinf=0.0)
+        return costs
+
+    @torch.no_grad()
+    def fit_normalizer(self, mean: torch.Tensor, cov: torch.Tensor, costs: torch.Tensor):
+        """Set the input statistics from training rows: mean, cov (R, H, A), costs (R, M)."""
+        d = self.spec.horizon * self.spec.action_dim
+        feats = self.cost_features(costs)
+        feats = feats[torch.isfinite(feats)]
+        logcov = cov.clamp_min(self.spec.min_cov).log().reshape(-1, d)
+        for name, x in (("mean", mean.reshape(-1, d)), ("logcov", logcov)):
+            getattr(self, f"{name}_loc").copy_(x.mean(0))
+            # A constant input (the fixed covariance) gets scale 1: its feature is then 0.
+            scale = x.std(0, unbiased=False)
+            getattr(self, f"{name}_scale").copy_(torch.where(scale > 1e-6, scale, 1.0))
+        if feats.numel():
+            self.cost_loc.fill_(feats.mean())
+            scale = feats.std(unbiased=False)
+            self.cost_scale.fill_(scale if scale > 1e-6 else 1.0)
+
+    def inputs(self, mean: torch.Tensor, cov: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
+        """Standardised network input (B, 2 D + M) from (B, H, A), (B, H, A), (B, M)."""
+        b = mean.shape[0]
+        m = (mean.reshape(b, -1) - self.mean_loc) / self.mean_scale
+        logcov = cov.clamp_min(self.spec.min_cov).log().reshape(b, -1)
+        s = (logcov - self.logcov_loc) / self.logcov_scale
+        c = (self.cost_features(costs) - self.cost_loc) / self.cost_scale
+        c = torch.where(torch.isnan(c), torch.full_like(c, INPUT_CLIP), c)
+        x = torch.cat([m, s, c], dim=-1)
+        return x.clamp(-INPUT_CLIP, INPUT_CLIP)
+
+    # -- the update ---------------------------------------------------------------------
+    def forward(
+        self, mean: torch.Tensor, cov: torch.Tensor, costs: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """New (mean, cov), each (B, H, A), from shifted mean, cov (B, H, A), costs (B, M)."""
+        out = self.mlp(self.inputs(mean, cov, costs))
+        d = self.spec.horizon * self.spec.action_dim
+        shape = mean.shape
+        chunks = out.split(d, dim=-1)
+        # Proposals live in standardised units: denormalise with the input statistics so
+        # the network's output scale matches its inputs' at initialisation.
+        h_mu = (chunks[0] * self.mean_scale + self.mean_loc).reshape(shape)
+        if self.spec.gated:
+            g_mu = torch.sigmoid(chunks[1]).reshape(shape)
+            new_mean = (1.0 - g_mu) * mean + g_mu * h_mu
+        else:
+            new_mean = h_mu
+        if not self.spec.learn_cov:
+            return new_mean, cov
+        k = 2 if self.spec.gated else 1
+        h_logcov = chunks[k] * self.logcov_scale + self.logcov_loc
+        h_sigma = h_logcov.clamp(max=30.0).exp().reshape(shape)
+        if self.spec.gated:
+            g_sigma = torch.sigmoid(chunks[k + 1]).reshape(shape)
+            new_cov = (1.0 - g_sigma) * cov + g_sigma * h_sigma
+        else:
+            new_cov = h_sigma
+        return new_mean, new_cov.clamp_min(self.spec.min_cov)
+
+    def target_loss(
+        self,
+        mean: torch.Tensor,
+        cov: torch.Tensor,
+        target_mean: torch.Tensor,
+        target_cov: torch.Tensor,
+    ) -> torch.Tensor:
+        """Per-row imitation loss (B,): squared error of the means in standardised units
+        (plus that of the log-covariances when the covariance is learned)."""
+        b = mean.shape[0]
+        err = ((mean - target_mean).reshape(b, -1) / self.mean_scale).pow(2).mean(-1)
+        if self.spec.learn_cov:
+            lc = cov.clamp_min(self.spec.min_cov).log().reshape(b, -1)
+            lt = target_cov.clamp_min(self.spec.min_cov).log().reshape(b, -1)
+            err = err + ((lc - lt) / self.logcov_scale).pow(2).mean(-1)
+        return err
+
+
+# -- checkpoints ------------------------------------------------------------------------
+def checkpoint_payload(net: UpdateNet, plugin: str, extra: dict | None = None) -> dict:
+    """The loadable part of a checkpoint: ``format``, ``plugin``, ``meta``, ``model``."""
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "plugin": plugin,
+        "meta": asdict(net.spec),
+        "model": {k: v.detach().clone() for k, v in net.state_dict().items()},
+        **(extra or {}),
+    }
+
+
+def atomic_save(obj: Any, path: str | Path) -> Path:
+    """torch.save to ``path`` via a temporary file and ``os.replace`` (never half-written)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "wb") as fh:
+        torch.save(obj, fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def save_checkpoint(net: UpdateNet, path: str | Path, plugin: str = "learned", **extra) -> Path:
+    """Write a model-only checkpoint that ``update: {name: ..., checkpoint: path}`` loads."""
+    return atomic_save(checkpoint_payload(net, plugin, extra), path)
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    """Read a checkpoint written by :func:`save_checkpoint` or a trainer."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"update.checkpoint: file not found: {path}")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # a truncated or foreign file: say which
+        raise ConfigError(f"update.checkpoint: cannot read {path}: {exc}") from None
+    if not isinstance(data, dict) or data.get("format") != CHECKPOINT_FORMAT:
+        raise ConfigError(f"update.checkpoint: {path} is not an l2o learned-update checkpoint")
+    return data
+
+
+# -- the update rules -------------------------------------------------------------------
+@dataclass
+class LearnedConfig:
+    """Parameters of :class:`LearnedUpdate` (architecture fields apply only without a
+    checkpoint; a checkpoint brings its own)."""
+
+    checkpoint: str | None = None
+    """Trained weights and normalisation statistics. ``{num_samples}`` in the path is
+    replaced by the sample count, so one spec serves checkpoints trained per count. None:
+    an untrained network (what trainers start from)."""
+    hidden: int = 1024
+    """Width of m_phi's two hidden layers (paper: 1024 Cartpole, 2048 / 4096 Franka)."""
+    dropout: float = 0.1
+    """Dropout probability (paper: 0.1)."""
+    learn_cov: bool = False
+    """Also learn the covariance update (off: the paper keeps the covariance fixed)."""
+    cost_norm: CostNorm = "dataset"
+    """Cost input: "dataset" standardises raw costs with training-set statistics (the
+    paper); "relative" subtracts each step's lowest cost first."""
+    temperature: float = 1.0
+    """Softmax temperature of the weights input (``learned_weights`` only)."""
+
+    def __post_init__(self):
+        if self.hidden < 1:
+            raise ConfigError(f"hidden must be >= 1, got {self.hidden}")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ConfigError(f"dropout must be in [0, 1), got {self.dropout}")
+        if self.temperature <= 0:
+            raise ConfigError(f"temperature must be > 0, got {self.temperature}")
+
+
+class LearnedUpdate(UpdateRule):
+    """Gated learned update, eq. ``learned_update_final``; trained for one sample count.
+
+    Args:
+        config: :class:`LearnedConfig`.
+        num_samples, horizon, action_dim: the controller's (M candidates, H, A); with a
+            checkpoint they must equal the ones it was trained for (ConfigError otherwise).
+    """
+
+    Config = LearnedConfig
+    any_num_samples: ClassVar[bool] = False
+    #: Registered name, stored in checkpoints so a file is loaded by the matching plugin.
+    plugin: ClassVar[str] = "learned"
+    gated: ClassVar[bool] = True
+    cost_input: ClassVar[CostInput] = "costs"
+
+    def __init__(self, config: LearnedConfig, num_samples: int, horizon: int, action_dim: int):
+        super().__init__(config, num_samples, horizon, action_dim)
+        if config.checkpoint is None:
+            spec = NetSpec(
+                horizon=horizon,
+                action_dim=action_dim,
+                num_samples=num_samples,
+                hidden=config.hidden,
+                dropout=config.dropout,
+                learn_cov=config.learn_cov,
+                gated=self.gated,
+                cost_input=self.cost_input,
+                cost_norm=config.cost_norm,
+                temperature=config.temperature,
+            )
+            self.net = UpdateNet(spec)
+            self.checkpoint_path: Path | None = None
+        else:
+            path = Path(config.checkpoint.replace("{num_samples}", str(num_samples)))
+            data = load_checkpoint(path)
+            self._check_dimensions(data, path, num_samples, horizon, action_dim)
+            self.net = UpdateNet(NetSpec(**data["meta"]))
+            self.net.load_state_dict(data["model"])
+            self.checkpoint_path = path
+            logger.debug("loaded %s from %s", self.plugin, path)
+        # Inference by default: dropout off. Trainers switch to train() while fitting.
+        self.net.eval()
+
+    def _check_dimensions(self, data: dict, path: Path, n: int, h: int, a: int) -> None:
+        meta = data["meta"]
+        if data.get("plugin") != self.plugin:
+            raise ConfigError(
+                f"update.checkpoint: {path} holds a {data.get('plugin')!r} network; "
+                f"load it with update.name={data.get('plugin')}, not {self.plugin}"
+            )
+        for what, mine, theirs in (
+            ("num_samples (N)", n, meta["num_samples"]),
+            ("horizon (H)", h, meta["horizon"]),
+            ("action_dim (A)", a, meta["action_dim"]),
+        ):
+            if mine != theirs:
+                raise ConfigError(
+                    f"update.checkpoint: {path} was trained for {what} = {theirs}, but the "
+                    f"controller has {what} = {mine}"
+                )
+
+    def check_num_samples(self, num_samples: int) -> None:
+        # The base message would not say which checkpoint; name it so the fix is obvious.
+        if num_samples != self.num_samples:
+            where = f" ({self.checkpoint_path})" if self.checkpoint_path else ""
+            raise ValueError(
+                f"{type(self).__name__}{where} was trained for num_samples (N) = "
+                f"{self.num_samples}, the controller gives {num_samples}"
+            )
+
+    def _update(self, mean, cov, costs, samples, state):
+        new_mean, new_cov = self.net(mean, cov, costs)
+        return new_mean, new_cov, state
+
+    def save(self, path: str | Path, **extra) -> Path:
+        """Write this rule's network as a loadable checkpoint."""
+        return save_checkpoint(self.net, path, self.plugin, **extra)
+
+
+class PlainLearnedUpdate(LearnedUpdate):
+    """Ablation: an ungated MLP, mu = h_mu (the paper found the gated form much better)."""
+
+    plugin: ClassVar[str] = "learned_plain"
+    gated: ClassVar[bool] = False
+
+
+class WeightsLearnedUpdate(LearnedUpdate):
+    """Ablation: the gated network fed softmax sample weights instead of costs."""
+
+    plugin: ClassVar[str] = "learned_weights"
+    cost_input: ClassVar[CostInput] = "weights"
+
+
+#: Registered name -> rule class, for trainers building a learner from a spec name.
+RULES = {cls.plugin: cls for cls in (LearnedUpdate, PlainLearnedUpdate, WeightsLearnedUpdate)}
