@@ -1,0 +1,192 @@
+"""The MPC controller: shapes, determinism, the distribution in the TensorDict, NaN safety."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from l2o.api import build_controller
+from l2o.costs.base import Cost
+from l2o.shift import shift
+from l2o.tasks.cartpole import CartpoleTask
+
+TASK = CartpoleTask()
+
+
+def controller(num_samples=8, horizon=10, sampler=None, update=None, **mpc):
+    config = {
+        "controller": {"num_samples": num_samples, "horizon": horizon, **mpc},
+        "sampler": sampler or {"name": "bspline", "num_knots": 4, "base": {"name": "halton"}},
+        "update": update or {"name": "mppi", "temperature": 1.0},
+    }
+    return build_controller(config, task=TASK)
+
+
+def states(batch_size, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    s = torch.rand(batch_size, 4, generator=g) - 0.5
+    s[:, 2] += 3.0
+    return s
+
+
+def run(ctrl, state, steps):
+    """``steps`` controller steps from a fixed state (no plant): the actions, (T, B, A)."""
+    td = ctrl.reset(TensorDict({"state": state.clone()}, batch_size=[state.shape[0]]))
+    actions = []
+    for _ in range(steps):
+        td = ctrl(td)
+        actions.append(td["action"].clone())
+    return torch.stack(actions), td
+
+
+@pytest.mark.parametrize("batch_size", [1, 3])
+@pytest.mark.parametrize("num_samples,horizon", [(1, 1), (4, 5), (16, 12)])
+@pytest.mark.parametrize("extra", [False, True])
+def test_output_shapes(batch_size, num_samples, horizon, extra):
+    ctrl = controller(
+        num_samples, horizon, include_mean=extra, include_best=extra, record_samples=True
+    )
+    td = ctrl.reset(batch_size=batch_size)
+    td["state"] = states(batch_size)
+    for _ in range(2):
+        td = ctrl(td)
+    n = num_samples + 2 * extra
+    b, h = batch_size, horizon
+    assert td["action"].shape == (b, 1)
+    mpc = td["mpc"]
+    assert mpc.batch_size == (b,)
+    for key in ("mean", "cov", "best", "plan"):
+        assert mpc[key].shape == (b, h, 1), key
+    assert mpc["costs"].shape == (b, n)
+    assert mpc["samples"].shape == (b, n, h, 1)
+    assert mpc["all_nonfinite"].shape == (b,)
+    assert torch.isfinite(td["action"]).all()
+    assert (td["action"].abs() <= 10.0).all()
+
+
+def test_extra_candidates_are_the_mean_and_previous_best():
+    ctrl = controller(4, 6, include_mean=True, include_best=True, record_samples=True)
+    td = ctrl.reset(batch_size=2)
+    td["state"] = states(2)
+    td = ctrl(td)
+    mean, best = td["mpc", "mean"].clone(), td["mpc", "best"].clone()
+    td = ctrl(td)
+    samples = td["mpc", "samples"]
+    torch.testing.assert_close(samples[:, 4], mean)
+    torch.testing.assert_close(samples[:, 5], best)
+
+
+@pytest.mark.parametrize("action", ["mean", "sample", "best"])
+@pytest.mark.parametrize(
+    "sampler", [{"name": "gaussian"}, {"name": "bspline", "base": {"name": "gaussian"}}]
+)
+def test_deterministic_under_a_seed(action, sampler):
+    a1, _ = run(controller(8, 10, sampler=sampler, action=action, seed=4), states(3), 5)
+    a2, _ = run(controller(8, 10, sampler=sampler, action=action, seed=4), states(3), 5)
+    torch.testing.assert_close(a1, a2, rtol=0, atol=0)
+    # reset() restarts the streams: the same controller replays the same actions.
+    ctrl = controller(8, 10, sampler=sampler, action=action, seed=4)
+    first, _ = run(ctrl, states(3), 5)
+    again, _ = run(ctrl, states(3), 5)
+    torch.testing.assert_close(first, again, rtol=0, atol=0)
+    other, _ = run(controller(8, 10, sampler=sampler, action=action, seed=5), states(3), 5)
+    assert not torch.equal(a1, other)
+
+
+def test_distribution_travels_in_the_tensordict():
+    ctrl = controller(8, 10, tail="repeat")
+    s_a, s_b = states(2, seed=1), states(2, seed=2)
+    td_a = ctrl.reset(TensorDict({"state": s_a}, batch_size=[2]))
+    td_b = ctrl.reset(TensorDict({"state": s_b}, batch_size=[2]))
+    # Interleaving two sets of episodes on one controller ...
+    td_a = ctrl(td_a)
+    td_b = ctrl(td_b)
+    td_a = ctrl(td_a)
+    # ... gives what each gets alone: the controller keeps no hidden per-episode state.
+    alone, td_alone = run(ctrl, s_a, 2)
+    torch.testing.assert_close(td_a["action"], alone[-1])
+    torch.testing.assert_close(td_a["mpc", "mean"], td_alone["mpc", "mean"])
+    # The stored warm start is the shifted plan, and the mean action is the plan's first.
+    mpc = td_a["mpc"]
+    torch.testing.assert_close(mpc["mean"], shift(mpc["plan"], "repeat"))
+    torch.testing.assert_close(td_a["action"], mpc["plan"][:, 0])
+    # Editing the entry changes the next step: the controller reads it.
+    edited = td_a.clone()
+    edited["mpc", "mean"] = torch.full_like(mpc["mean"], 7.0)
+    assert not torch.allclose(ctrl(edited)["mpc", "plan"], ctrl(td_a.clone())["mpc", "plan"])
+
+
+def test_zero_tail_resets_the_covariance_tail():
+    ctrl = controller(8, 6, tail="zero", update={"name": "mppi", "cov_step_size": 0.5})
+    _, td = run(ctrl, states(2), 2)
+    mpc = td["mpc"]
+    assert (mpc["mean"][:, -1] == 0).all()
+    torch.testing.assert_close(mpc["mean"][:, :-1], mpc["plan"][:, 1:])
+    noise_std = ctrl.config.noise_std
+    torch.testing.assert_close(mpc["cov"][:, -1], torch.full((2, 1), noise_std**2))
+
+
+def test_best_action_is_the_cheapest_candidate():
+    ctrl = controller(8, 6, action="best", record_samples=True)
+    td = ctrl.reset(batch_size=3)
+    td["state"] = states(3)
+    td = ctrl(td)
+    costs, samples = td["mpc", "costs"], td["mpc", "samples"]
+    best = samples[torch.arange(3), costs.argmin(-1), 0]
+    torch.testing.assert_close(td["action"], best)
+    torch.testing.assert_close(
+        td["mpc", "best"][:, :-1], samples[torch.arange(3), costs.argmin(-1), 1:]
+    )
+
+
+def test_first_step_initialises_a_missing_distribution():
+    ctrl = controller(4, 5)
+    td = TensorDict({"state": states(2)}, batch_size=[2])
+    td = ctrl(td)  # no reset: the controller starts the episode itself
+    assert "mpc" in td.keys() and td["action"].shape == (2, 1)
+
+
+class NaNCost(Cost):
+    """A cost that is NaN for the samples in ``bad`` (all of them when None), else finite."""
+
+    def __init__(self, bad=None):
+        super().__init__(None)
+        self.bad = bad
+
+    def total(self, states, actions, context=None):
+        cost = states[..., 0].pow(2).sum(-1) + actions[..., 0].pow(2).sum(-1)
+        if self.bad is None:
+            return torch.full_like(cost, torch.nan)
+        cost = cost.clone()
+        cost[:, self.bad] = torch.nan
+        return cost
+
+
+@pytest.mark.parametrize("update", [{"name": "mppi"}, {"name": "cem", "elite_fraction": 0.5}])
+def test_no_nan_action_when_costs_are_nan(update):
+    ctrl = controller(8, 6, update=update, include_mean=True)
+    ctrl.cost = NaNCost()
+    actions, td = run(ctrl, states(2), 3)
+    assert torch.isfinite(actions).all()
+    assert td["mpc", "all_nonfinite"].all()
+    # With every cost NaN the plan stays the warm start (the initial mean of zeros).
+    assert (actions == 0).all()
+    assert torch.isfinite(td["mpc", "mean"]).all() and torch.isfinite(td["mpc", "cov"]).all()
+    # Some NaN costs: those samples are ignored and the others still update.
+    ctrl.cost = NaNCost(bad=[0, 2, 5])
+    actions, td = run(ctrl, states(2), 3)
+    assert torch.isfinite(actions).all()
+    assert not td["mpc", "all_nonfinite"].any()
+    assert (actions != 0).any()
+
+
+def test_no_nan_action_from_a_nan_state():
+    ctrl = controller(8, 6, include_best=True)
+    state = states(2)
+    state[0] = torch.nan  # env 0's rollout diverges; env 1 is healthy
+    actions, td = run(ctrl, state, 3)
+    assert torch.isfinite(actions).all()
+    assert td["mpc", "all_nonfinite"].tolist() == [True, False]
+    assert torch.isfinite(td["mpc", "mean"]).all()
+    assert torch.isfinite(td["mpc", "best"]).all()
