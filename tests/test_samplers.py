@@ -307,3 +307,16 @@ def test_smoothed_sampler_unit_variance_when_normalized(base):
     assert raw_var[h // 2].max().item() < 0.8
     # The ends are clamped to a single knot and keep its variance either way.
     assert (raw_var[0] - 1.0).abs().max().item() < 0.1
+
+
+@pytest.mark.parametrize("kind", ["halton", "sobol", "bspline"])
+def test_fixed_set_survives_a_dtype_round_trip(kind):
+    sampler = make(kind, 8, 6, 2)
+    exact = sampler.sample(dtype=torch.float64).clone()
+    single = sampler.sample(dtype=torch.float32)
+    torch.testing.assert_close(single, exact.to(torch.float32), rtol=0, atol=0)
+    # Asking for float64 again gives the original set, not the rounded float32 one.
+    torch.testing.assert_close(sampler.sample(dtype=torch.float64), exact, rtol=0, atol=0)
+    torch.testing.assert_close(sampler.prefix(3).double(), exact[:3].float().double())
+    fresh = make(kind, 8, 6, 2).sample(dtype=torch.float64)
+    torch.testing.assert_close(sampler.sample(dtype=torch.float64), fresh, rtol=0, atol=0)

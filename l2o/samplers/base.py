@@ -59,23 +59,29 @@ class Sampler(Component):
         """Perturbations, (N, H, A). Fixed samplers return the cached set on every call."""
         if self.fixed and self._cache is not None:
             if self._cache.device != torch.device(device) or self._cache.dtype != dtype:
-                self._cache = self._cache.to(device=device, dtype=dtype)
+                # Convert from the float64 original, so a dtype round trip loses nothing.
+                src = self._cache if self._cache.dtype == dtype else self._master
+                self._cache = src.to(device=device, dtype=dtype)
             return self._cache
         if not self.fixed and not hasattr(self, "_generator"):
             self._generator = torch.Generator().manual_seed(self.seed)
         generator = self._generator if not self.fixed else torch.Generator().manual_seed(self.seed)
-        eps = self._generate(generator).to(device=device, dtype=dtype)
+        master = self._generate(generator)
+        eps = master.to(device=device, dtype=dtype)
         if eps.shape != (self.num_samples, self.horizon, self.action_dim):
             raise RuntimeError(
                 f"{type(self).__name__} produced shape {tuple(eps.shape)}, expected "
                 f"{(self.num_samples, self.horizon, self.action_dim)}"
             )
         if self.fixed:
-            self._cache = eps
+            self._master, self._cache = master, eps
         return eps
 
     def sample_batch(
-        self, batch_size: int, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32
+        self,
+        batch_size: int,
+        device: torch.device | str = "cpu",
+        dtype: torch.dtype = torch.float32,
     ) -> torch.Tensor:
         """B independent sets, (B, N, H, A): fresh draws for a non-fixed sampler; a fixed
         sampler repeats its one set."""
