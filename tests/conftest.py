@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import pytest
-import torch
 
 from l2o import registry
 
 
 @pytest.fixture(autouse=True)
-def _isolate_state():
-    """Every test starts from a clean registry cache and torch's default settings."""
+def _fresh_registry():
+    """Every test lists plugins afresh (tests that fake distributions must not leak them)."""
     registry.clear_cache()
-    threads = torch.get_num_threads()
     yield
     registry.clear_cache()
-    torch.set_num_threads(threads)

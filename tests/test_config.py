@@ -219,3 +219,18 @@ def test_yaml_file_errors(tmp_path):
     good.write_text("controller:\n  num_samples: 0\n")
     with pytest.raises(ConfigError, match="num_samples"):
         experiment_config(str(good))
+
+
+def test_builtin_configs_are_valid_and_still_checked():
+    from l2o.api import CONFIG_DIR
+
+    paths = sorted(CONFIG_DIR.glob("*.yaml"))
+    assert paths, "no built-in configs"
+    for path in paths:
+        experiment_config(str(path))
+        with pytest.raises(ConfigError, match="num_samples"):
+            experiment_config(str(path), ["controller.num_samples=0"])
+    # A built-in config is also found by its bare name.
+    assert experiment_config("cartpole").task["name"] == "cartpole"
+    with pytest.raises(ConfigError, match="built-in configs: .*cartpole"):
+        experiment_config("no_such_config")

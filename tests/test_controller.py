@@ -190,3 +190,12 @@ def test_no_nan_action_from_a_nan_state():
     assert td["mpc", "all_nonfinite"].tolist() == [True, False]
     assert torch.isfinite(td["mpc", "mean"]).all()
     assert torch.isfinite(td["mpc", "best"]).all()
+
+
+def test_init_tail_appends_the_initial_mean():
+    ctrl = controller(8, 6, tail="init", init_mean=2.5)
+    _, td = run(ctrl, states(2), 2)
+    mpc = td["mpc"]
+    torch.testing.assert_close(mpc["mean"][:, -1], torch.full((2, 1), 2.5))
+    torch.testing.assert_close(mpc["mean"][:, :-1], mpc["plan"][:, 1:])
+    torch.testing.assert_close(mpc["best"][:, -1], torch.full((2, 1), 2.5))
