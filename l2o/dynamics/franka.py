@@ -1,0 +1,359 @@
+"""The Franka Panda's kinematic MPC model (STORM's): Warp kernels and a torch reference.
+
+State (22,) = q (7), dq (7), ddq (7), t (1); control = joint accelerations (7,), clamped
+to +-``max_acceleration``; semi-implicit Euler over the horizon with uniform steps or
+STORM's schedule (``uniform_steps`` steps of ``dt``, then the rest rising linearly to
+``max_dt``: 15 x 0.02 s then 15 up to 0.2 s, ~1.95 s look-ahead at H = 30).
+
+* :class:`FrankaDynamics` (``franka``): one Warp kernel per MPC step, one thread per
+  (environment, sample) fusing the whole horizon, CPU or CUDA, sharing memory with torch
+  (``wp.from_torch``); on CUDA the launch is captured once in a CUDA graph per shape.
+  Given the Franka cost terms (:mod:`l2o.costs.franka`), :meth:`FrankaDynamics.rollout_cost`
+  evaluates them in the same kernel; any other cost takes the generic path (states, then
+  ``cost.total``).
+* :class:`FrankaTorchDynamics` (``franka_torch``): the same model in torch, with costs on
+  pytorch-kinematics FK (the reference for tests and the benchmark's peer).
+
+Both read the robot from the packaged MJCF (:func:`l2o.robots.panda.load_panda`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+import torch
+
+from l2o.config import ConfigError
+from l2o.dynamics.base import Dynamics
+from l2o.kernels.franka_layout import NUM_PARAMS, STATE_DIM
+from l2o.robots.panda import NUM_JOINTS, load_panda
+
+if TYPE_CHECKING:
+    from tensordict import TensorDictBase
+
+    from l2o.costs.base import Cost
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class FrankaConfig:
+    """Parameters of the Franka kinematic model."""
+
+    model: str = ""
+    """Path of the robot's MJCF; empty: the packaged ``l2o/assets/panda/panda.xml``."""
+    max_acceleration: float | list[float] = 5.0
+    """Joint acceleration bound (rad/s^2), one number or one per joint (STORM: 5)."""
+    dt: float = 0.02
+    """Step of the control period, s (``step`` uses it; the schedule starts with it)."""
+    schedule: Literal["uniform", "storm"] = "storm"
+    """Horizon time steps: all ``dt``, or STORM's (``uniform_steps`` of ``dt``, then rising
+    linearly to ``max_dt``)."""
+    uniform_steps: int = 15
+    """Steps of ``dt`` at the start of the STORM schedule."""
+    max_dt: float = 0.2
+    """Last step of the STORM schedule, s."""
+    cuda_graph: bool = True
+    """On CUDA, capture the rollout kernel in a CUDA graph per input shape and replay it."""
+
+    def __post_init__(self):
+        if self.dt <= 0 or self.max_dt <= 0:
+            raise ConfigError(f"dt and max_dt must be > 0, got {self.dt}, {self.max_dt}")
+        if self.uniform_steps < 0:
+            raise ConfigError(f"uniform_steps must be >= 0, got {self.uniform_steps}")
+        bounds = (
+            self.max_acceleration
+            if isinstance(self.max_acceleration, list)
+            else [self.max_acceleration]
+        )
+        if len(bounds) not in (1, NUM_JOINTS) or any(b <= 0 for b in bounds):
+            raise ConfigError(
+                f"max_acceleration must be > 0, one or 7 values, got {self.max_acceleration}"
+            )
+
+
+def time_steps(config: FrankaConfig, horizon: int) -> torch.Tensor:
+    """The horizon's step lengths, (H,) float64."""
+    if config.schedule == "uniform":
+        return torch.full((horizon,), config.dt, dtype=torch.float64)
+    u = min(config.uniform_steps, horizon)
+    ramp = torch.linspace(config.dt, config.max_dt, horizon - u, dtype=torch.float64)
+    return torch.cat([torch.full((u,), config.dt, dtype=torch.float64), ramp])
+
+
+class _FrankaBase(Dynamics):
+    state_dim = STATE_DIM
+    action_dim = NUM_JOINTS
+
+    def __init__(self, config: FrankaConfig | None = None):
+        super().__init__(config or FrankaConfig())
+        self.robot = load_panda(self.config.model or None)
+        bound = torch.as_tensor(self.config.max_acceleration, dtype=torch.float32)
+        self._high = bound.expand(NUM_JOINTS).clone()
+        self._dts: dict[tuple, torch.Tensor] = {}
+
+    @property
+    def action_low(self) -> torch.Tensor:
+        return -self._high
+
+    @property
+    def action_high(self) -> torch.Tensor:
+        return self._high
+
+    def dts(self, horizon: int, device, dtype=torch.float32) -> torch.Tensor:
+        """(H,) step lengths on ``device`` (cached)."""
+        key = (horizon, str(device), dtype)
+        if key not in self._dts:
+            self._dts[key] = time_steps(self.config, horizon).to(device=device, dtype=dtype)
+        return self._dts[key]
+
+    def limits(self, device, dtype=torch.float32) -> torch.Tensor:
+        """(5, 7): a_low, a_high, q_min, q_max, v_max."""
+        r = self.robot
+        rows = [-self._high.numpy(), self._high.numpy(), r.q_min, r.q_max, r.v_max]
+        return torch.as_tensor(np.stack(rows), device=device, dtype=dtype)
+
+    def step(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """One control period ``dt``: state (..., 22), action (..., 7) -> (..., 22)."""
+        low, high = self.action_low.to(action), self.action_high.to(action)
+        a = torch.maximum(torch.minimum(action, high), low)
+        dt = self.config.dt
+        q, dq, t = state[..., :7], state[..., 7:14], state[..., 21:]
+        dq = dq + a * dt
+        q = q + dq * dt
+        return torch.cat([q, dq, a, t + dt], -1)
+
+    def torch_rollout(self, state: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """The model in torch: state (B, 22), actions (B, N, H, 7) -> (B, N, H, 22)."""
+        b, n, h, _ = actions.shape
+        low, high = self.action_low.to(actions), self.action_high.to(actions)
+        a = torch.maximum(torch.minimum(actions, high), low)
+        dts = self.dts(h, actions.device, actions.dtype)
+        q = state[:, None, :7].expand(b, n, 7)
+        dq = state[:, None, 7:14].expand(b, n, 7)
+        qs, dqs = [], []
+        for k in range(h):
+            dq = dq + a[:, :, k] * dts[k]
+            q = q + dq * dts[k]
+            qs.append(q)
+            dqs.append(dq)
+        t = state[:, None, None, 21:] + torch.cumsum(dts, 0)[None, None, :, None]
+        return torch.cat([torch.stack(qs, 2), torch.stack(dqs, 2), a, t.expand(b, n, h, 1)], -1)
+
+
+class FrankaTorchDynamics(_FrankaBase):
+    """The torch reference (``franka_torch``): python loop over H, costs via their torch
+    implementations (pytorch-kinematics FK)."""
+
+    Config = FrankaConfig
+
+    def rollout(self, state: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        return self.torch_rollout(state, actions)
+
+
+class FrankaDynamics(_FrankaBase):
+    """The Warp model (``franka``): one fused kernel per MPC step, CPU or CUDA."""
+
+    Config = FrankaConfig
+
+    def __init__(self, config: FrankaConfig | None = None):
+        super().__init__(config)
+        from l2o.kernels import franka_warp
+
+        self._k = franka_warp
+        self._consts: dict[str, dict] = {}
+        self._graphs: dict[tuple, dict] = {}
+
+    # -- constant inputs, per device ----------------------------------------------------
+    def _constants(self, device: torch.device) -> dict:
+        key = str(device)
+        if key not in self._consts:
+            import warp as wp
+
+            r = self.robot
+
+            def tf(pos, quat):  # warp transforms are (px, py, pz, qx, qy, qz, qw)
+                return [*pos, quat[1], quat[2], quat[3], quat[0]]
+
+            f32 = {"device": device, "dtype": torch.float32}
+            alpha = torch.as_tensor(r.joint_alpha)
+            tensors = {
+                "offsets": torch.tensor(r.joint_pos, **f32),
+                "alphas": torch.stack([alpha.cos(), alpha.sin()], -1).to(**f32),
+                "ee": torch.tensor([tf(r.ee_pos, r.ee_quat)], **f32),
+                "limits": self.limits(device).contiguous(),
+                "sphere_start": torch.tensor(r.sphere_start, device=device, dtype=torch.int32),
+                "sphere_center": torch.tensor(r.sphere_center, **f32),
+                "dummy2": torch.zeros(1, 4, **f32),
+                "dummy4": torch.zeros(1, 1, 1, 1, **f32),
+            }
+            arrays = {
+                "offsets": wp.from_torch(tensors["offsets"], dtype=wp.vec3),
+                "alphas": wp.from_torch(tensors["alphas"], dtype=wp.vec2),
+                "ee": wp.from_torch(tensors["ee"], dtype=wp.transform),
+                "limits": wp.from_torch(tensors["limits"]),
+                "sphere_start": wp.from_torch(tensors["sphere_start"]),
+                "sphere_center": wp.from_torch(tensors["sphere_center"], dtype=wp.vec3),
+                "dummy2": wp.from_torch(tensors["dummy2"]),
+                "dummy4": wp.from_torch(tensors["dummy4"]),
+            }
+            self._consts[key] = {"tensors": tensors, "arrays": arrays}
+        return self._consts[key]
+
+    # -- forward kinematics ----------------------------------------------------------------
+    def forward_kinematics(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Warp FK: q (M, 7) -> end-effector pose (M, 7) as (x, y, z, qw, qx, qy, qz) and
+        collision-sphere centres (M, K, 3), world frame."""
+        import warp as wp
+
+        q = q.detach().to(torch.float32).contiguous()
+        c = self._constants(q.device)["arrays"]
+        m = q.shape[0]
+        ee = torch.empty(m, 7, device=q.device, dtype=torch.float32)
+        spheres = torch.empty(m, self.robot.num_spheres, 3, device=q.device, dtype=torch.float32)
+        wp.launch(
+            self._k.fk_kernel,
+            dim=m,
+            inputs=[
+                wp.from_torch(q),
+                c["offsets"],
+                c["alphas"],
+                c["ee"],
+                c["sphere_start"],
+                c["sphere_center"],
+                wp.from_torch(ee, dtype=wp.transform),
+                wp.from_torch(spheres, dtype=wp.vec3),
+            ],
+            device=_wp_device(q.device),
+            stream=_wp_stream(q.device),
+        )
+        pose = torch.cat([ee[:, :3], ee[:, 6:7], ee[:, 3:6]], -1)
+        return pose, spheres
+
+    # -- rollouts -----------------------------------------------------------------------------
+    def rollout(self, state: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """States after each action, (B, N, H, 22), from the Warp kernel."""
+        b, n, h, _ = actions.shape
+        out = torch.empty(b, n, h, STATE_DIM, device=actions.device, dtype=torch.float32)
+        params = torch.zeros(NUM_PARAMS, device=actions.device)
+        self._launch(state, actions, None, None, params, out, None)
+        return out.to(actions.dtype)
+
+    def rollout_cost(
+        self,
+        state: torch.Tensor,
+        actions: torch.Tensor,
+        cost: Cost,
+        context: TensorDictBase | None = None,
+    ) -> torch.Tensor:
+        """Total cost (B, N): fused in one kernel when ``cost`` is made of Franka terms."""
+        from l2o.costs.franka import fused_params
+
+        fused = fused_params(cost)
+        if fused is None:
+            return super().rollout_cost(state, actions, cost, context)
+        params, use_rot = fused
+        if context is None or "goal" not in context.keys():
+            raise KeyError("the Franka costs need context['goal'] (B, 3)")
+        goal = context.get("goal")
+        goal_quat = context.get("goal_quat") if use_rot else None
+        if use_rot and goal_quat is None:
+            raise KeyError("an orientation weight needs context['goal_quat'] (B, 4)")
+        b, n = actions.shape[:2]
+        params = params.to(actions.device)
+        if actions.is_cuda and self.config.cuda_graph:
+            return self._graph_launch(state, actions, goal, goal_quat, params)
+        out = torch.empty(b, n, device=actions.device, dtype=torch.float32)
+        self._launch(state, actions, goal, goal_quat, params, None, out)
+        return out.to(actions.dtype)
+
+    def _launch(self, state, actions, goal, goal_quat, params, states_out, cost_out):
+        import warp as wp
+
+        device = actions.device
+        c = self._constants(device)["arrays"]
+        b, n, h, _ = actions.shape
+        f32 = torch.float32
+        dts = self.dts(h, device)
+        compute_cost = cost_out is not None
+        use_rot = goal_quat is not None
+        wp.launch(
+            self._k.rollout_kernel,
+            dim=(b, n),
+            inputs=[
+                wp.from_torch(state.to(f32).contiguous()),
+                wp.from_torch(actions.to(f32).contiguous()),
+                wp.from_torch(dts),
+                c["offsets"],
+                c["alphas"],
+                c["ee"],
+                c["limits"],
+                wp.from_torch(goal.to(f32).contiguous()) if compute_cost else c["dummy2"],
+                wp.from_torch(goal_quat.to(f32).contiguous()) if use_rot else c["dummy2"],
+                wp.from_torch(params.to(f32).contiguous()),
+                int(compute_cost),
+                int(use_rot),
+                int(states_out is not None),
+                wp.from_torch(states_out) if states_out is not None else c["dummy4"],
+                wp.from_torch(cost_out) if compute_cost else c["dummy2"],
+            ],
+            device=_wp_device(device),
+            stream=_wp_stream(device),
+        )
+
+    def _graph_launch(self, state, actions, goal, goal_quat, params) -> torch.Tensor:
+        """CUDA: copy the inputs into static buffers and replay the captured launch."""
+        import warp as wp
+
+        b, n, h, _ = actions.shape
+        key = (str(actions.device), b, n, h, goal_quat is not None)
+        g = self._graphs.get(key)
+        if g is None:
+            f32 = {"device": actions.device, "dtype": torch.float32}
+            g = {
+                "state": torch.zeros(b, STATE_DIM, **f32),
+                "actions": torch.zeros(b, n, h, NUM_JOINTS, **f32),
+                "goal": torch.zeros(b, 3, **f32),
+                "goal_quat": torch.zeros(b, 4, **f32) if goal_quat is not None else None,
+                "params": torch.zeros(NUM_PARAMS, **f32),
+                "cost": torch.zeros(b, n, **f32),
+            }
+            self._launch(  # compile and load the module outside the capture
+                g["state"], g["actions"], g["goal"], g["goal_quat"], g["params"], None, g["cost"]
+            )
+            stream = _wp_stream(actions.device)
+            with wp.ScopedCapture(device=_wp_device(actions.device), stream=stream) as cap:
+                self._launch(
+                    g["state"], g["actions"], g["goal"], g["goal_quat"], g["params"], None,
+                    g["cost"],
+                )  # fmt: skip
+            g["graph"] = cap.graph
+            self._graphs[key] = g
+            logger.debug("captured a CUDA graph for %s", key)
+        g["state"].copy_(state)
+        g["actions"].copy_(actions)
+        g["goal"].copy_(goal)
+        if goal_quat is not None:
+            g["goal_quat"].copy_(goal_quat)
+        g["params"].copy_(params)
+        wp.capture_launch(g["graph"], stream=_wp_stream(actions.device))
+        return g["cost"].clone().to(actions.dtype)
+
+
+def _wp_device(device: torch.device) -> str:
+    device = torch.device(device)
+    if device.type == "cuda":
+        return f"cuda:{device.index if device.index is not None else torch.cuda.current_device()}"
+    return "cpu"
+
+
+def _wp_stream(device: torch.device):
+    """Warp stream wrapping torch's current stream (so no cross-stream sync is needed)."""
+    if torch.device(device).type != "cuda":
+        return None
+    import warp as wp
+
+    return wp.stream_from_torch(torch.cuda.current_stream(device))
