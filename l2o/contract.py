@@ -476,7 +476,8 @@ def check_update(cls: type, params=None, device="cpu") -> list[CheckResult]:
                 _expect(not result.all_nonfinite.any(), "all_nonfinite set with finite costs")
 
     b, n, h, a = shapes[-1]
-    dtype = torch.float64
+    # float32, the controller's dtype: a rule that only fails float64 fails only above.
+    dtype = torch.float32
 
     def fresh():
         rule = cls(config, n, h, a)
@@ -517,7 +518,7 @@ def check_update(cls: type, params=None, device="cpu") -> list[CheckResult]:
         rule2, state2 = fresh()
         again = run(rule2, (mean, cov, bad, moved), state2)
         _expect(
-            torch.allclose(result.mean, again.mean, rtol=1e-6, atol=1e-6),
+            torch.allclose(result.mean, again.mean, rtol=1e-5, atol=1e-5),
             "moving the NaN-cost samples changed the new mean (they have non-zero weight)",
         )
     with rec.check("NaN safety: no finite cost keeps the shifted distribution"):
