@@ -74,6 +74,12 @@ class MPCConfig:
             raise ConfigError(f"controller.noise_std must be > 0, got {self.noise_std}")
 
 
+def _finite_argmin(costs: torch.Tensor) -> torch.Tensor:
+    """Index of the cheapest finite cost per row, (B,); NaN and +-inf never win (argmin
+    alone would pick a NaN)."""
+    return torch.where(torch.isfinite(costs), costs, torch.inf).argmin(-1)
+
+
 class MPCController(TensorDictModuleBase):
     """Sampling-based MPC over B environments.
 
@@ -227,7 +233,7 @@ class MPCController(TensorDictModuleBase):
         if self.config.action == "mean":
             return mean[:, 0]
         if self.config.action == "best":
-            idx = costs.argmin(-1)
+            idx = _finite_argmin(costs)
             return controls[torch.arange(controls.shape[0]), idx, 0]
         noise = torch.randn(
             mean[:, 0].shape, generator=self._action_generator, dtype=mean.dtype
@@ -250,7 +256,7 @@ class MPCController(TensorDictModuleBase):
             mean, cov, costs, controls, mpc.get("update_state", None)
         )
         action = self.first_action(result.mean, result.cov, controls, costs)
-        idx = costs.nan_to_num(torch.inf).argmin(-1)
+        idx = _finite_argmin(costs)
         best_now = controls[torch.arange(controls.shape[0], device=controls.device), idx]
         tail = self.config.tail
         fill = self._per_action(self.config.init_mean, mean.device, mean.dtype)

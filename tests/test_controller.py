@@ -148,18 +148,18 @@ def test_first_step_initialises_a_missing_distribution():
 
 
 class NaNCost(Cost):
-    """A cost that is NaN for the samples in ``bad`` (all of them when None), else finite."""
+    """A cost that is ``value`` (NaN) for the samples in ``bad`` (all when None), else finite."""
 
-    def __init__(self, bad=None):
+    def __init__(self, bad=None, value=torch.nan):
         super().__init__(None)
-        self.bad = bad
+        self.bad, self.value = bad, value
 
     def total(self, states, actions, context=None):
         cost = states[..., 0].pow(2).sum(-1) + actions[..., 0].pow(2).sum(-1)
         if self.bad is None:
-            return torch.full_like(cost, torch.nan)
+            return torch.full_like(cost, self.value)
         cost = cost.clone()
-        cost[:, self.bad] = torch.nan
+        cost[:, self.bad] = self.value
         return cost
 
 
@@ -199,3 +199,17 @@ def test_init_tail_appends_the_initial_mean():
     torch.testing.assert_close(mpc["mean"][:, -1], torch.full((2, 1), 2.5))
     torch.testing.assert_close(mpc["mean"][:, :-1], mpc["plan"][:, 1:])
     torch.testing.assert_close(mpc["best"][:, -1], torch.full((2, 1), 2.5))
+
+
+@pytest.mark.parametrize("value", [torch.nan, -torch.inf])
+def test_best_action_ignores_nonfinite_costs(value):
+    ctrl = controller(8, 6, action="best", record_samples=True)
+    ctrl.cost = NaNCost(bad=[1, 4, 6], value=value)
+    td = ctrl.reset(batch_size=2)
+    td["state"] = states(2)
+    td = ctrl(td)
+    costs, samples = td["mpc", "costs"], td["mpc", "samples"]
+    assert not costs[:, [1, 4, 6]].isfinite().any()
+    cheapest = torch.where(costs.isfinite(), costs, torch.inf).argmin(-1)
+    torch.testing.assert_close(td["action"], samples[torch.arange(2), cheapest, 0])
+    torch.testing.assert_close(td["mpc", "best"][:, :-1], samples[torch.arange(2), cheapest, 1:])
