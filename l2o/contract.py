@@ -333,22 +333,35 @@ def check_dynamics(cls: type, params=None, device="cpu") -> list[CheckResult]:
 
 
 # -- costs ------------------------------------------------------------------------------
-def _cost_dims(cls: type) -> tuple[int, int, str]:
-    """The (S, A) a cost expects: its own attributes, else a registered task that uses it."""
+def _uses(cost, cls: type) -> bool:
+    """Whether ``cost`` is a ``cls`` or a weighted sum with a ``cls`` term."""
+    if isinstance(cost, cls):
+        return True
+    return any(_uses(term, cls) for term in getattr(cost, "terms", ()))
+
+
+def _cost_setting(cls: type):
+    """The (S, A) a cost expects and the task it belongs to (for its context), if any.
+
+    Its own ``state_dim``/``action_dim`` attributes win; else the first registered task
+    whose default cost uses it; else generic dims (task-independent terms accept any).
+    """
     s, a = getattr(cls, "state_dim", None), getattr(cls, "action_dim", None)
-    if isinstance(s, int) and isinstance(a, int):
-        return s, a, "from the cost's state_dim/action_dim"
+    own = isinstance(s, int) and isinstance(a, int)
     for name in registry.available("tasks"):
         try:
             task_cls = registry.load("tasks", name)
             task = task_cls(task_cls.make_config({}))
-            if isinstance(task.make_cost(), cls):
+            if _uses(task.make_cost(), cls):
                 dyn = task.make_dynamics()
-                return dyn.state_dim, dyn.action_dim, f"from task {name!r}"
+                if own:
+                    return s, a, "from the cost's state_dim/action_dim", task
+                return dyn.state_dim, dyn.action_dim, f"from task {name!r}", task
         except Exception:  # a broken task must not break checking a cost
             continue
-    # Task-independent terms (e.g. control effort) accept any dims.
-    return 3, 2, "generic (no task uses it; set state_dim/action_dim on the class)"
+    if own:
+        return s, a, "from the cost's state_dim/action_dim", None
+    return 3, 2, "generic (no task uses it; set state_dim/action_dim on the class)", None
 
 
 def check_cost(cls: type, params=None, device="cpu", state_dim=None, action_dim=None):
@@ -366,23 +379,32 @@ def check_cost(cls: type, params=None, device="cpu", state_dim=None, action_dim=
         cost = cls(config)
     if cost is None:
         return rec.results
-    if state_dim is None or action_dim is None:
-        s, a, source = _cost_dims(cls)
-        s, a = state_dim or s, action_dim or a
-    else:
+    s, a, source, task = _cost_setting(cls)
+    if state_dim is not None and action_dim is not None:
         s, a, source = state_dim, action_dim, "given"
     rec.results.append(CheckResult(f"dims: S={s}, A={a}", True, source))
     hook = getattr(cost, "example_context", None)
+    contexts: dict[int, Any] = {}
+
+    def context(b):
+        """The cost's context, batch (B,): its hook, else what the task's plant observes."""
+        if callable(hook):
+            return hook(b)
+        if task is None or not task.context_keys:
+            return None
+        if b not in contexts:
+            td = task.make_env(b, task.seeds.validation, device).reset()
+            contexts[b] = td.select(*task.context_keys)
+        return contexts[b]
 
     def inputs(b, n, h, dtype, seed=0):
         gen = torch.Generator().manual_seed(seed)
         states = 0.5 * torch.randn(b, n, h, s, generator=gen, dtype=torch.float64)
         actions = 0.5 * torch.randn(b, n, h, a, generator=gen, dtype=torch.float64)
-        context = hook(b) if callable(hook) else None
         return (
             states.to(device=device, dtype=dtype),
             actions.to(device=device, dtype=dtype),
-            context,
+            context(b),
         )
 
     for b, n, h, _ in SHAPES:
@@ -480,14 +502,16 @@ def check_update(cls: type, params=None, device="cpu") -> list[CheckResult]:
     dtype = torch.float32
 
     def fresh():
+        # Seeded: a learned rule's random initial weights must be the same in both runs.
+        torch.manual_seed(0)
         rule = cls(config, n, h, a)
         return rule, rule.initial_state(b, device, dtype)
 
     with rec.check("determinism: same inputs, same update"):
         outs = []
         for _ in range(2):
-            torch.manual_seed(0)  # a rule may draw random numbers; under one seed it repeats
             rule, state = fresh()
+            torch.manual_seed(1)  # a rule may draw random numbers; under one seed it repeats
             outs.append(run(rule, _update_inputs(b, n, h, a, dtype, device), state))
         _same(outs[0].mean, outs[1].mean, "new mean")
         _same(outs[0].cov, outs[1].cov, "new cov")
@@ -664,10 +688,8 @@ def check_trainer(cls: type, params=None, device="cpu") -> list[CheckResult]:
     rec = _Recorder()
     with rec.check("interface: subclasses Trainer and implements fit()"):
         _expect(isinstance(cls, type) and issubclass(cls, Trainer), f"{cls!r} is not a Trainer")
-        _expect(
-            not getattr(cls, "__abstractmethods__", ()),
-            f"abstract methods left: {sorted(cls.__abstractmethods__)}",
-        )
+        # Component is not an ABC, so an unimplemented fit() is the base's own.
+        _expect(cls.fit is not Trainer.fit, "fit() is not implemented")
     if rec.results[0].passed:
         _make_config(cls, params, rec)
     return rec.results
