@@ -251,3 +251,29 @@ def test_swingup_cost_is_zero_only_at_the_goal():
     assert cost.total(goal, actions).item() == 0.0
     assert cost.total(away, actions).item() > 0.0
     assert cost.total(goal, actions + 1.0).item() > 0.0
+
+
+def test_set_seed_restarts_the_episodes():
+    task = CartpoleTask()
+    env = task.make_env(3, seed=0)
+    env.reset()
+    env.set_seed(5)
+    torch.testing.assert_close(
+        env.reset()["state"], task.make_env(3, seed=5).reset()["state"], rtol=0, atol=0
+    )
+
+
+def test_controller_is_a_torchrl_policy():
+    """``env.rollout(policy=controller)`` carries the "mpc" entry from step to step, so it
+    gives the same episodes as :func:`run_episodes`."""
+    from l2o.api import build_controller
+
+    task = CartpoleTask(CartpoleTaskConfig(episode_length=6))
+    ctrl = build_controller({"controller": {"num_samples": 8, "horizon": 10}}, task=task)
+    record, _ = run_episodes(ctrl, task, 2, seed=3)
+    env = task.make_env(2, seed=3)
+    td = ctrl.reset(env.reset())
+    rollout = env.rollout(6, policy=ctrl, tensordict=td, auto_reset=False)
+    assert rollout["mpc", "mean"].shape == (2, 6, 10, 1)
+    torch.testing.assert_close(rollout["action"], record["action"])
+    torch.testing.assert_close(rollout["next", "state"], record["state"][:, 1:])
