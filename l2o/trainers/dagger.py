@@ -547,6 +547,7 @@ class DAggerTrainer(Trainer):
         t = self.episode_length
         capacity = max(1, sum(self.iteration_episodes()) * t)
         cols = self.learner_columns(m)
+        torch.manual_seed(_seed(cfg.seed, m, 0, 0))  # the initial weights
         learner = self.make_learner(m)
         optimizer = torch.optim.Adam(
             learner.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay

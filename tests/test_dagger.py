@@ -1,0 +1,193 @@
+"""DAgger / behaviour-cloning trainers: schedule, shared samples, learning, crash safety."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from l2o.api import build_controller, experiment_config
+from l2o.eval.evaluate import method_config
+from l2o.trainers.bc import BCTrainer
+from l2o.trainers.dagger import DAggerTrainer, beta_schedule
+from l2o.updates.learned import LearnedUpdate
+
+#: A tiny Cartpole problem: 20-step episodes, horizon 8, expert N = 6, learner M = 2.
+TINY = {
+    "task": {"name": "cartpole", "episode_length": 20},
+    "controller": {
+        "num_samples": 6,
+        "horizon": 8,
+        "noise_std": 5.0,
+        "include_mean": True,
+        "include_best": True,
+    },
+    "sampler": {"name": "bspline", "num_knots": 4, "base": {"name": "halton"}},
+    "update": {"name": "mppi", "temperature": 0.1, "normalize_costs": "minmax"},
+    "train": {
+        "name": "dagger",
+        "learner_samples": [2],
+        "bootstrap_episodes": 8,
+        "val_fraction": 0.25,
+        "rollout_batch": 4,
+        "iterations": 2,
+        "rollouts": 3,
+        "epochs": 6,
+        "batch_size": 32,
+        "lr": 3e-3,
+        "progress": False,
+        "learner": {"name": "learned", "hidden": 32},
+    },
+}
+
+
+def tiny_trainer(run_dir, cls=DAggerTrainer, **train):
+    config = experiment_config({**TINY, "train": {**TINY["train"], **train}})
+    spec = {k: v for k, v in config.train.items() if k != "name"}
+    if cls is BCTrainer:  # no DAgger iterations in behaviour cloning
+        spec = {k: v for k, v in spec.items() if k not in ("iterations", "rollouts")}
+    return cls(cls.make_config(spec, prefix="train"), config, run_dir)
+
+
+def test_beta_schedule():
+    assert beta_schedule(0.8, 3) == pytest.approx([0.8, 0.64, 0.512])
+    assert beta_schedule(0.5, 0) == []
+    t = tiny_trainer("unused", beta=0.5, iterations=4)
+    assert beta_schedule(t.config.beta, t.config.iterations) == pytest.approx(
+        [0.5, 0.25, 0.125, 0.0625]
+    )
+
+
+def test_learner_sees_the_prefix_of_the_expert_samples(tmp_path):
+    trainer = tiny_trainer(tmp_path)
+    expert, m = trainer.expert, 2
+    cols = trainer.learner_columns(m)
+    assert cols.tolist() == [0, 1, 6, 7]  # first M samples, then shifted mean and best
+    # The learner as evaluated (its own M-sample controller with the trainer's overrides)...
+    raw = method_config(
+        trainer.experiment,
+        trainer.eval_overrides(m, tmp_path / "x.pt") | {"update": {"name": "mppi"}},
+        m,
+        None,
+    )
+    learner_ctrl = build_controller(experiment_config(raw))
+    eps_n = expert.perturbations(1, "cpu", torch.float32)
+    eps_m = learner_ctrl.perturbations(1, "cpu", torch.float32)
+    assert torch.equal(eps_m, eps_n[:m])
+    assert torch.equal(eps_m, expert.sampler.prefix(m))
+    # ...sees exactly the costs that the training rows record for its columns.
+    g = torch.Generator().manual_seed(0)
+    state = torch.randn(3, 4, generator=g)
+    mean = torch.randn(3, 8, 1, generator=g)
+    cov = torch.full((3, 8, 1), 25.0)
+    best = torch.randn(3, 8, 1, generator=g)
+    cand_n = expert.candidates(expert.sample_controls(mean, cov), mean, best)
+    cand_m = learner_ctrl.candidates(learner_ctrl.sample_controls(mean, cov), mean, best)
+    costs_n = expert.evaluate(state, cand_n, None)
+    costs_m = learner_ctrl.evaluate(state, cand_m, None)
+    torch.testing.assert_close(costs_n[:, cols], costs_m)
+
+
+def test_rows_record_what_the_learner_needs(tmp_path):
+    trainer = tiny_trainer(tmp_path)
+    rows = trainer.collect(2, 3000, 0, 1.0, None, None, torch.Generator().manual_seed(0))
+    assert rows.batch_size == (2 * 20,)
+    assert rows["shifted_mean"].shape == rows["expert_mean"].shape == (40, 8, 1)
+    assert rows["costs"].shape == (40, 8)  # N + 2 extra candidates
+    assert rows["use_expert"].all()
+    # Warm start: each step's shifted mean is the previous expert mean, shifted (tail 0).
+    torch.testing.assert_close(rows["shifted_mean"][1, :-1], rows["expert_mean"][0, 1:])
+
+
+def test_tiny_dagger_run_lowers_validation_loss(tmp_path):
+    trainer = tiny_trainer(tmp_path)
+    final = trainer.fit()
+    history = torch.load(final, weights_only=False)["history"]
+    assert [h["iteration"] for h in history] == [0, 1, 2]
+    assert history[1]["beta"] == pytest.approx(0.8) and history[2]["beta"] == pytest.approx(0.64)
+    assert 0.0 < history[2]["expert_share"] < 1.0  # the learner acted in some steps
+    assert history[-1]["best_val"] < history[0]["start_val"]
+    # Validation never increases across iterations: the best network is carried on.
+    bests = [h["best_val"] for h in history]
+    assert all(b2 <= b1 + 1e-9 for b1, b2 in zip(bests, bests[1:]))
+    assert (tmp_path / "M2" / "loss_curve.png").is_file()
+    # The checkpoint loads as an update rule through the eval overrides file.
+    overrides = yaml.safe_load((tmp_path / "learned.yaml").read_text())
+    raw = method_config(trainer.experiment, {"tuned": str(tmp_path / "learned.yaml")}, 2, None)
+    ctrl = build_controller(experiment_config(raw))
+    assert isinstance(ctrl.update_rule, LearnedUpdate)
+    assert overrides["samples"][2]["config"]["update"]["checkpoint"] == str(final.resolve())
+
+
+def test_bc_uses_expert_data_only(tmp_path):
+    trainer = tiny_trainer(tmp_path, cls=BCTrainer)
+    final = trainer.fit()
+    data = torch.load(final, weights_only=False)
+    assert data["trainer"] == "bc" and [h["iteration"] for h in data["history"]] == [0]
+
+
+def test_refuses_to_overwrite_a_run_without_resume(tmp_path):
+    tiny_trainer(tmp_path, iterations=0).fit()
+    from l2o.config import ConfigError
+
+    with pytest.raises(ConfigError, match="--resume"):
+        tiny_trainer(tmp_path, iterations=0).fit()
+
+
+def _rows(run_dir: Path) -> tuple[int, int, int]:
+    boot = torch.load(run_dir / "bootstrap" / "state.pt", weights_only=False)
+    ckpt = torch.load(run_dir / "M2" / "checkpoint.pt", weights_only=False)
+    return boot["train_rows"], boot["val_rows"], ckpt["rows"]
+
+
+def test_sigkill_mid_run_then_resume_keeps_every_row_once(tmp_path):
+    train = {"iterations": 5, "rollouts": 3, "epochs": 30}
+    # Reference: one uninterrupted run.
+    ref = tmp_path / "ref"
+    tiny_trainer(ref, **train).fit()
+    # The same run in a subprocess, killed with SIGKILL after iteration 1's checkpoint.
+    config = {**TINY, "train": {**TINY["train"], **train}}
+    cfg_path = tmp_path / "tiny.yaml"
+    cfg_path.write_text(yaml.safe_dump(config))
+    run = tmp_path / "killed"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "l2o", "train", str(cfg_path), "--run-dir", str(run)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    ckpt = run / "M2" / "checkpoint.pt"
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline:
+            if ckpt.is_file() and torch.load(ckpt, weights_only=False)["iteration"] >= 1:
+                break
+            assert proc.poll() is None, "training exited before it could be killed"
+            time.sleep(0.05)
+        else:
+            pytest.fail("no checkpoint within the deadline")
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert not (run / "M2" / "final.pt").exists(), "killed too late: the run had finished"
+    killed_at = torch.load(ckpt, weights_only=False)["iteration"]
+    assert killed_at < 5
+    # Resume in-process; the dataset must match the uninterrupted run row for row.
+    tiny_trainer(run, **train).fit(resume=True)
+    assert _rows(run) == _rows(ref)
+    trainer = tiny_trainer(ref, **train)
+    t_ref = trainer.run_dir / "M2" / "data"
+    from l2o.trainers.dagger import restore_buffer
+
+    rows = _rows(ref)[2]
+    a = restore_buffer(t_ref, rows, rows).storage[:rows]
+    b = restore_buffer(run / "M2" / "data", rows, rows).storage[:rows]
+    assert torch.equal(a["episode"], b["episode"]) and torch.equal(a["step"], b["step"])
+    torch.testing.assert_close(a["shifted_mean"], b["shifted_mean"])

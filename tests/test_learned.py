@@ -1,0 +1,188 @@
+"""The learned update rule: gate identities, shapes, checkpoints, dimension checks."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from l2o.api import build_controller
+from l2o.config import ConfigError
+from l2o.updates.learned import (
+    LearnedConfig,
+    LearnedUpdate,
+    NetSpec,
+    PlainLearnedUpdate,
+    UpdateNet,
+    WeightsLearnedUpdate,
+)
+
+
+def problem(b=3, m=4, h=5, a=2, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    mean = torch.randn(b, h, a, generator=g)
+    cov = torch.rand(b, h, a, generator=g) + 0.5
+    costs = 100 + 10 * torch.rand(b, m, generator=g)
+    return mean, cov, costs
+
+
+def forced_net(gate_logit: float, learn_cov: bool = False, h=5, a=2, m=4) -> UpdateNet:
+    """A net whose outputs ignore the input: h = bias (denormalised), gate = sigmoid(logit)."""
+    net = UpdateNet(NetSpec(h, a, m, hidden=8, dropout=0.0, learn_cov=learn_cov)).eval()
+    d = h * a
+    last = net.mlp[-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.zero_()
+        last.bias[:d] = torch.linspace(-1, 1, d)  # h_mu proposal
+        last.bias[d : 2 * d] = gate_logit  # g_mu
+        if learn_cov:
+            last.bias[2 * d : 3 * d] = 0.5  # h_sigma = exp(0.5 * scale + loc)
+            last.bias[3 * d :] = gate_logit
+    return net
+
+
+@pytest.mark.parametrize("learn_cov", [False, True])
+def test_gate_zero_keeps_shifted_distribution(learn_cov):
+    mean, cov, costs = problem()
+    new_mean, new_cov = forced_net(-1e4, learn_cov)(mean, cov, costs)
+    torch.testing.assert_close(new_mean, mean)
+    torch.testing.assert_close(new_cov, cov)
+
+
+@pytest.mark.parametrize("learn_cov", [False, True])
+def test_gate_one_gives_the_proposal(learn_cov):
+    mean, cov, costs = problem()
+    net = forced_net(1e4, learn_cov)
+    new_mean, new_cov = net(mean, cov, costs)
+    h = torch.linspace(-1, 1, 10) * net.mean_scale + net.mean_loc
+    torch.testing.assert_close(new_mean, h.reshape(1, 5, 2).expand_as(mean))
+    if learn_cov:
+        h_sigma = (0.5 * net.logcov_scale + net.logcov_loc).exp()
+        torch.testing.assert_close(new_cov, h_sigma.reshape(1, 5, 2).expand_as(cov))
+    else:
+        torch.testing.assert_close(new_cov, cov)  # covariance learning off: kept fixed
+
+
+def test_half_gate_interpolates():
+    mean, cov, costs = problem()
+    net = forced_net(0.0)
+    new_mean, _ = net(mean, cov, costs)
+    h = (torch.linspace(-1, 1, 10) * net.mean_scale + net.mean_loc).reshape(1, 5, 2)
+    torch.testing.assert_close(new_mean, 0.5 * mean + 0.5 * h)
+
+
+@pytest.mark.parametrize("cls", [LearnedUpdate, PlainLearnedUpdate, WeightsLearnedUpdate])
+@pytest.mark.parametrize("b,m,h,a", [(1, 1, 1, 1), (4, 2, 7, 1), (2, 9, 3, 3)])
+@pytest.mark.parametrize("learn_cov", [False, True])
+def test_shapes_for_any_batch_samples_horizon(cls, b, m, h, a, learn_cov):
+    rule = cls(LearnedConfig(hidden=16, learn_cov=learn_cov), m, h, a)
+    mean, cov, costs = problem(b, m, h, a)
+    out = rule.update(mean, cov, costs, torch.zeros(b, m, h, a))
+    assert out.mean.shape == out.cov.shape == (b, h, a)
+    assert out.all_nonfinite.shape == (b,)
+    td = TensorDict(
+        {
+            "shifted_mean": mean,
+            "shifted_cov": cov,
+            "costs": costs,
+            "samples": torch.zeros(b, m, h, a),
+        },
+        batch_size=[b],
+    )
+    assert rule(td)["mean"].shape == (b, h, a)
+
+
+def test_nonfinite_costs_give_finite_updates():
+    rule = LearnedUpdate(LearnedConfig(hidden=16), 4, 5, 2)
+    mean, cov, costs = problem()
+    costs[0, 1] = float("nan")
+    costs[1, :] = float("inf")
+    out = rule.update(mean, cov, costs, torch.zeros(3, 4, 5, 2))
+    assert torch.isfinite(out.mean).all()
+    assert out.all_nonfinite.tolist() == [False, True, False]
+    torch.testing.assert_close(out.mean[1], mean[1])
+
+
+def trained_like(cls=LearnedUpdate, m=4, h=5, a=2) -> LearnedUpdate:
+    rule = cls(LearnedConfig(hidden=16), m, h, a)
+    mean, cov, costs = problem(64, m, h, a, seed=1)
+    rule.net.fit_normalizer(mean, cov, costs)
+    with torch.no_grad():  # move away from the near-identity initialisation
+        for p in rule.net.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    return rule
+
+
+@pytest.mark.parametrize("cls", [LearnedUpdate, PlainLearnedUpdate, WeightsLearnedUpdate])
+def test_checkpoint_round_trip_identical_outputs(tmp_path, cls):
+    rule = trained_like(cls)
+    path = rule.save(tmp_path / "net.pt")
+    loaded = cls(LearnedConfig(checkpoint=str(path)), 4, 5, 2)
+    mean, cov, costs = problem(6, seed=3)
+    a = rule.update(mean, cov, costs, torch.zeros(6, 4, 5, 2))
+    b = loaded.update(mean, cov, costs, torch.zeros(6, 4, 5, 2))
+    assert torch.equal(a.mean, b.mean) and torch.equal(a.cov, b.cov)
+    for key, value in rule.net.state_dict().items():  # statistics travel too
+        assert torch.equal(value, loaded.net.state_dict()[key]), key
+
+
+def test_checkpoint_loads_through_a_config(tmp_path):
+    # Cartpole: A = 1; 4 samples plus the two extra candidates = 6 costs.
+    rule = trained_like(m=4, h=10, a=1)
+    path = rule.save(tmp_path / "net.pt")
+    config = {
+        "task": {"name": "cartpole"},
+        "controller": {"num_samples": 4, "horizon": 10},
+        "update": {"name": "learned", "checkpoint": str(path)},
+    }
+    ctrl = build_controller(config)
+    assert isinstance(ctrl.update_rule, LearnedUpdate)
+    assert not ctrl.update_rule.net.training  # dropout off at inference
+    td = ctrl.reset(batch_size=2)
+    td["state"] = torch.zeros(2, 4)
+    assert torch.isfinite(ctrl(td)["action"]).all()
+
+
+@pytest.mark.parametrize(
+    "controller, message",
+    [
+        ({"num_samples": 3, "horizon": 10}, "num_samples (N) = 4, but the controller has"),
+        ({"num_samples": 4, "horizon": 12}, "horizon (H) = 10, but the controller has"),
+    ],
+)
+def test_dimension_mismatch_fails_at_build_time(tmp_path, controller, message):
+    path = trained_like(m=4, h=10, a=1).save(tmp_path / "net.pt")
+    config = {
+        "task": {"name": "cartpole"},
+        "controller": controller,
+        "update": {"name": "learned", "checkpoint": str(path)},
+    }
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        build_controller(config)
+
+
+def test_action_dim_mismatch_is_named(tmp_path):
+    path = trained_like(m=4, h=5, a=2).save(tmp_path / "net.pt")
+    with pytest.raises(ConfigError, match=r"action_dim \(A\) = 2"):
+        LearnedUpdate(LearnedConfig(checkpoint=str(path)), 4, 5, 1)
+
+
+def test_wrong_plugin_and_missing_file(tmp_path):
+    path = trained_like(PlainLearnedUpdate).save(tmp_path / "plain.pt")
+    with pytest.raises(ConfigError, match="learned_plain"):
+        LearnedUpdate(LearnedConfig(checkpoint=str(path)), 4, 5, 2)
+    with pytest.raises(ConfigError, match="not found"):
+        LearnedUpdate(LearnedConfig(checkpoint=str(tmp_path / "nope.pt")), 4, 5, 2)
+
+
+def test_plain_ablation_has_no_gate_and_weights_ablation_reads_weights():
+    plain = PlainLearnedUpdate(LearnedConfig(hidden=8), 4, 5, 2)
+    assert plain.net.mlp[-1].out_features == 10  # h only
+    gated = LearnedUpdate(LearnedConfig(hidden=8), 4, 5, 2)
+    assert gated.net.mlp[-1].out_features == 20  # h and g
+    weights = WeightsLearnedUpdate(LearnedConfig(hidden=8, temperature=2.0), 4, 5, 2)
+    costs = torch.tensor([[0.0, 2.0, 4.0, float("inf")]])
+    feats = weights.net.cost_features(costs)
+    torch.testing.assert_close(feats.sum(-1), torch.ones(1))
+    assert feats[0, 3] == 0 and feats[0, 0] > feats[0, 1] > feats[0, 2]
