@@ -7,9 +7,13 @@ import pytest
 from l2o import registry
 
 
-@pytest.fixture(autouse=True)
-def _fresh_registry():
-    """Every test lists plugins afresh (tests that fake distributions must not leak them)."""
+@pytest.fixture
+def fresh_registry():
+    """Forget the listed plugins before and after a test that changes what is installed.
+
+    Not autouse: listing entry points scans every installed distribution (a noticeable
+    fraction of a second), so only tests that fake distributions pay for it.
+    """
     registry.clear_cache()
     yield
     registry.clear_cache()

@@ -26,7 +26,7 @@ def write_distribution(root: Path, name: str, version: str, entry_points: dict[s
 
 
 @pytest.fixture
-def fake_plugins(tmp_path, monkeypatch):
+def fake_plugins(tmp_path, monkeypatch, fresh_registry):
     """Two fake distributions (on two sys.path entries) plus their modules.
 
     * ``alpha-plugins``: ``fake_ok`` (imports), ``fake_missing`` (module does not exist),
@@ -62,15 +62,16 @@ def fake_plugins(tmp_path, monkeypatch):
         "2.0",
         {"l2o.samplers": {"fake_dup": "l2o_fake_zeta:Dup", "fake_zeta": "l2o_fake_zeta:Other"}},
     )
-    for mod in ("l2o_fake_alpha", "l2o_fake_raises", "l2o_fake_zeta", "l2o_fake_nowhere"):
-        monkeypatch.delitem(sys.modules, mod, raising=False)
+    modules = ("l2o_fake_alpha", "l2o_fake_raises", "l2o_fake_zeta", "l2o_fake_nowhere")
 
     def install(order=("alpha", "zeta")):
         for which in reversed(order):  # the first named ends up first on sys.path
             monkeypatch.syspath_prepend(str(alpha if which == "alpha" else zeta))
         registry.clear_cache()
 
-    return install
+    yield install
+    for mod in modules:  # later tests must not find the fakes imported
+        sys.modules.pop(mod, None)
 
 
 def test_builtins_are_registered_like_plugins():
@@ -177,7 +178,7 @@ def test_unknown_name_lists_installed_names(fake_plugins):
     assert "halton" in exc.value.installed
 
 
-def test_unknown_kind_lists_the_kinds():
+def test_unknown_kind_lists_the_kinds(fresh_registry):
     with pytest.raises(registry.UnknownPluginError) as exc:
         registry.available("samplerz")
     for kind in registry.GROUPS:
