@@ -29,6 +29,13 @@ def build_parser() -> argparse.ArgumentParser:
         prog="l2o", description="Learned sampling-based model predictive control."
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch CPU threads (default 1: MPC works on small tensors, where a thread pool "
+        "costs more than it saves)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
@@ -48,6 +55,9 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",
     )
+    import torch
+
+    torch.set_num_threads(max(1, args.threads))
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -12,6 +12,7 @@ With no force and no friction the energy
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 
@@ -41,6 +42,9 @@ class CartpoleConfig:
     """Control period, s."""
     substeps: int = 1
     """RK4 steps per control period."""
+    backend: Literal["warp", "torch"] = "warp"
+    """Rollout engine for the swing-up cost: one fused Warp kernel, or the torch reference
+    (a Python loop over the horizon). Other costs always use the torch path."""
 
     def __post_init__(self):
         for name in ("cart_mass", "pole_mass", "half_length", "max_force", "dt"):
@@ -94,6 +98,24 @@ class CartpoleDynamics(Dynamics):
             k4 = self.derivative(x + h * k3, force)
             x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         return x
+
+    def rollout(self, state: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        if self.config.backend == "warp":
+            from l2o.dynamics import cartpole_warp
+
+            _, states = cartpole_warp.rollout_cost(self.config, None, state, actions, True)
+            return states.to(actions.dtype)
+        return super().rollout(state, actions)
+
+    def rollout_cost(self, state, actions, cost, context=None):
+        from l2o.costs.cartpole import CartpoleSwingupCost
+
+        if self.config.backend == "warp" and type(cost) is CartpoleSwingupCost:
+            from l2o.dynamics import cartpole_warp
+
+            costs, _ = cartpole_warp.rollout_cost(self.config, cost.config, state, actions)
+            return costs.to(actions.dtype)
+        return cost.total(super().rollout(state, actions), actions, context)
 
     def energy(self, state: torch.Tensor) -> torch.Tensor:
         """Total mechanical energy, (...,) from state (..., 4) (J)."""

@@ -43,7 +43,7 @@ def run_episodes(
     env = task.make_env(num_episodes, seed, device)
     td = env.reset()
     controller.reset(td)
-    states, actions, nonfinite = [td.get(task.state_key)], [], []
+    states, actions, nonfinite, rewards = [td.get(task.state_key)], [], [], []
     extras = {key: [td.get(key)] for key in record}
     step_time = 0.0
     for _ in range(task.episode_length):
@@ -55,6 +55,7 @@ def run_episodes(
         mpc = td.get("mpc")
         out = env.step(td.select("action", *td.keys() - {"next", "mpc"}))
         td = out.get("next")
+        rewards.append(td.get("reward")[..., 0])
         td.set("mpc", mpc)
         states.append(td.get(task.state_key))
         for key in record:
@@ -66,11 +67,10 @@ def run_episodes(
         {
             "action": torch.stack(actions, 1),
             "all_nonfinite": torch.stack(nonfinite, 1),
+            "reward": torch.stack(rewards, 1),
         },
         batch_size=[b, t],
     )
-    # Per-step-plus-one entries cannot share the (B, T) batch: stored unbatched.
-    episode.set_non_tensor("T", t)
     record_td = TensorDict(
         {"state": torch.stack(states, 1), **{k: torch.stack(v, 1) for k, v in extras.items()}},
         batch_size=[b, t + 1],
@@ -78,6 +78,7 @@ def run_episodes(
     result = TensorDict({"steps": episode, "record": record_td}, batch_size=[b])
     result.set("state", record_td.get("state"))
     result.set("action", episode.get("action"))
+    result.set("episode_cost", -episode.get("reward").sum(1))
     timing = {
         "step_time_s": step_time / t,
         "step_time_per_env_s": step_time / t / b,

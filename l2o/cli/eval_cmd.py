@@ -1,0 +1,69 @@
+"""``l2o eval CONFIG [--samples 8,4,2] [key=value ...]``."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+from l2o.config import ConfigError
+
+
+def parse_samples(text: str) -> list[int]:
+    """"8,4,2" -> [8, 4, 2]; rejects non-integers and counts < 1."""
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(f"--samples: expected comma-separated integers, got {text!r}") from None
+    if not values or any(v < 1 for v in values):
+        raise ConfigError(f"--samples: sample counts must be >= 1, got {text!r}")
+    return values
+
+
+def config_dir(source: str) -> Path | None:
+    path = Path(source)
+    if path.is_file():
+        return path.parent
+    from l2o.api import CONFIG_DIR
+
+    return CONFIG_DIR
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("eval", help="success rate vs number of samples on the test episodes")
+    p.add_argument("config", help="YAML file or built-in config name (e.g. cartpole)")
+    p.add_argument("overrides", nargs="*", help="key=value config overrides")
+    p.add_argument("--samples", help="comma-separated sample counts (default: eval.samples)")
+    p.add_argument("--episodes", type=int, help="episodes per sample count (default 30)")
+    p.add_argument("--methods", help="comma-separated subset of eval.methods to run")
+    p.add_argument("--out", help="output directory (default: OUTPUT_DIR/eval_<task>)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from l2o.api import experiment_config
+    from l2o.eval.evaluate import evaluate
+    from l2o.eval.report import provenance, table, write_all
+
+    overrides = list(args.overrides)
+    if args.samples:
+        overrides.append(f"eval.samples=[{','.join(map(str, parse_samples(args.samples)))}]")
+    if args.episodes is not None:
+        overrides.append(f"eval.episodes={args.episodes}")
+    config = experiment_config(args.config, overrides)
+    if args.methods:
+        wanted = [m.strip() for m in args.methods.split(",") if m.strip()]
+        methods = config.eval.get("methods", {"mppi": {}})
+        unknown = [m for m in wanted if m not in methods]
+        if unknown:
+            raise ConfigError(f"--methods: unknown method {unknown[0]!r}; config has {', '.join(methods)}")
+        config.eval["methods"] = {m: methods[m] for m in wanted}
+    command = "l2o eval " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    results = evaluate(config, config_dir(args.config), not args.no_progress, command)
+    out = Path(args.out or Path(config.output_dir) / f"eval_{results['task']}")
+    paths = write_all(results, out)
+    print(table(results))
+    print(provenance(results))
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0

@@ -1,0 +1,97 @@
+"""Results as a terminal table, Markdown, JSON and a success-vs-samples plot."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+
+def _pivot(results: dict[str, Any]) -> tuple[list[str], list[int], dict]:
+    rows = results["rows"]
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    samples = sorted({r["num_samples"] for r in rows}, reverse=True)
+    cell = {(r["method"], r["num_samples"]): r for r in rows}
+    return methods, samples, cell
+
+
+def table(results: dict[str, Any], markdown: bool = False) -> str:
+    """Success rate (and time per step) per sample count, one column pair per method."""
+    methods, samples, cell = _pivot(results)
+    header = ["# samples"]
+    for m in methods:
+        header += [f"{m} success %", f"{m} ms/step"]
+    lines = []
+    for n in samples:
+        line = [str(n)]
+        for m in methods:
+            r = cell.get((m, n))
+            if r is None:
+                line += ["-", "-"]
+            else:
+                line += [f"{100 * r['success_rate']:.2f}", f"{r['step_time_ms']:.2f}"]
+        lines.append(line)
+    if markdown:
+        out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        out += ["| " + " | ".join(line) + " |" for line in lines]
+        return "\n".join(out)
+    widths = [max(len(r[i]) for r in [header, *lines]) for i in range(len(header))]
+    fmt = "  ".join(f"{{:>{w}}}" for w in widths)
+    return "\n".join(fmt.format(*r) for r in [header, *lines])
+
+
+def provenance(results: dict[str, Any]) -> str:
+    """One paragraph: task version, split, seed, command, machine, date."""
+    return (
+        f"Task `{results['task_version']}`, {results['split']} seed {results['seed']}, "
+        f"{results['rows'][0]['episodes'] if results['rows'] else 0} episodes per cell. "
+        f"Command: `{results.get('command', '')}`. Machine: {results['machine']}. "
+        f"Date: {results['date']}."
+    )
+
+
+def plot(results: dict[str, Any], path: str | Path, x: str = "num_samples") -> Path:
+    """Success rate against ``x`` ("num_samples" or "step_time_ms"), one curve per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods, samples, cell = _pivot(results)
+    fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)
+    for m in methods:
+        pts = sorted((cell[m, n][x], 100 * cell[m, n]["success_rate"]) for n in samples if (m, n) in cell)
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=m)
+        if x == "step_time_ms":
+            for n in samples:
+                if (m, n) in cell:
+                    ax.annotate(f"N={n}", (cell[m, n][x], 100 * cell[m, n]["success_rate"]), fontsize=7)
+    ax.set_xscale("log", base=2 if x == "num_samples" else 10)
+    ax.set_xlabel("samples per step" if x == "num_samples" else "ms per control step (all envs)")
+    ax.set_ylabel("success rate (%)")
+    ax.set_ylim(-3, 103)
+    ax.set_title(f"{results['task_version']} ({results['split']}, {results['rows'][0]['episodes']} episodes)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write_all(results: dict[str, Any], out_dir: str | Path, stem: str = "eval") -> dict[str, Path]:
+    """JSON, Markdown and the two PNG plots into ``out_dir``; returns their paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "json": out_dir / f"{stem}.json",
+        "markdown": out_dir / f"{stem}.md",
+        "plot": out_dir / f"{stem}_success_vs_samples.png",
+        "plot_time": out_dir / f"{stem}_success_vs_time.png",
+    }
+    paths["json"].write_text(json.dumps(results, indent=2))
+    paths["markdown"].write_text(table(results, markdown=True) + "\n\n" + provenance(results) + "\n")
+    plot(results, paths["plot"])
+    plot(results, paths["plot_time"], x="step_time_ms")
+    return paths
