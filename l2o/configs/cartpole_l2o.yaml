@@ -1,0 +1,40 @@
+# Learned optimizer for Cartpole (L2O-MPC), compute-matched default: trains the learners
+# for 8, 4 and 2 samples on 2 CPU cores in about 15 minutes (the paper's schedule is
+# cartpole_l2o_paper.yaml). Run:  l2o train cartpole_l2o   then   l2o eval cartpole_l2o
+#
+# The expert is the tuned MPPI of cartpole.yaml at its 8 samples (the paper's expert for
+# Cartpole also had 8); the learners see the first M of the expert's 8 Halton-spline
+# samples plus the shifted-mean and previous-best candidates, exactly what their own
+# M-sample controller evaluates at test time.
+#
+# Compute matching (paper -> here), and why:
+#   bootstrap 1024 episodes -> 192: one shared bootstrap for all three M; 168 train + 24
+#     held-out validation episodes (val_fraction 0.125) = 38k rows, plenty for a 60-input MLP.
+#   20 iterations x 128 rollouts -> 6 x 48: beta_6 = 0.8^6 = 0.26, so the last rollouts
+#     are mostly the learner's (the covariate-shift correction DAgger exists for).
+#   1000 epochs at batch 8 -> at most 600 Adam steps at batch 256 per iteration: batch 8
+#     is ~100x slower per row on a CPU; the validation-best network is kept anyway.
+#   hidden 1024 -> 512: a quarter of the FLOPs per step; same depth, dropout and gates.
+include: cartpole.yaml
+train:
+  name: dagger
+  learner_samples: [8, 4, 2]
+  expert_samples: 8
+  bootstrap_episodes: 192
+  val_fraction: 0.125
+  rollout_batch: 96
+  iterations: 6
+  rollouts: 48
+  beta: 0.8
+  mixing: step
+  epochs: 20
+  max_steps: 600
+  batch_size: 256
+  lr: 1.0e-3
+  learner: {name: learned, hidden: 512, dropout: 0.1}
+eval:
+  samples: [8, 4, 2]
+  episodes: 30
+  methods:
+    mppi: {}
+    l2o: {tuned: runs/train_cartpole_l2o/learned.yaml}
