@@ -7,9 +7,14 @@ import torch
 from tensordict import TensorDict
 
 from l2o.api import build_controller
+from l2o.controller import MPCConfig, MPCController
 from l2o.costs.base import Cost
+from l2o.dynamics.base import Dynamics
+from l2o.samplers.qmc import HaltonConfig, HaltonSampler
 from l2o.shift import shift
 from l2o.tasks.cartpole import CartpoleTask
+from l2o.updates.cem import CEMConfig, CEMUpdate
+from l2o.updates.mppi import MPPIConfig, MPPIUpdate
 
 TASK = CartpoleTask()
 
@@ -213,3 +218,56 @@ def test_best_action_ignores_nonfinite_costs(value):
     cheapest = torch.where(costs.isfinite(), costs, torch.inf).argmin(-1)
     torch.testing.assert_close(td["action"], samples[torch.arange(2), cheapest, 0])
     torch.testing.assert_close(td["mpc", "best"][:, :-1], samples[torch.arange(2), cheapest, 1:])
+
+
+class Integrator(Dynamics):
+    """x_{t+1} = x_t + u_t, unbounded."""
+
+    state_dim = 2
+    action_dim = 2
+
+    def __init__(self):
+        super().__init__(None)
+
+    def step(self, state, action):
+        return state + action
+
+
+class Quadratic(Cost):
+    """C = sum_t |x_t - goal|^2: for one step the optimum is u = goal - x_0."""
+
+    def __init__(self, goal):
+        super().__init__(None)
+        self.goal = goal
+
+    def running(self, states, actions, context):
+        return (states - self.goal).pow(2).sum(-1)
+
+
+@pytest.mark.parametrize(
+    "update",
+    [
+        MPPIConfig(temperature=0.1, normalize_costs="minmax", cov_step_size=0.5),
+        CEMConfig(elite_fraction=0.1, cov_step_size=0.5),
+    ],
+)
+def test_repeated_steps_converge_to_the_analytic_optimum(update):
+    """On x' = x + u with a quadratic cost the one-step optimum is u = goal - x0; warm
+    starting from the same state, the controller's plan must converge to it."""
+    n, h, a = 64, 1, 2
+    sampler = HaltonSampler(HaltonConfig(), n, h, a)
+    rule_cls = MPPIUpdate if isinstance(update, MPPIConfig) else CEMUpdate
+    goal = torch.tensor([0.3, -1.2])
+    ctrl = MPCController(
+        MPCConfig(num_samples=n, horizon=h, noise_std=1.0, tail="repeat"),
+        sampler,
+        Integrator(),
+        Quadratic(goal),
+        rule_cls(update, n, h, a),
+    )
+    x0 = torch.tensor([[0.5, 0.4], [-1.0, 2.0]])
+    td = ctrl.reset(TensorDict({"state": x0}, batch_size=[2]))
+    for _ in range(15):
+        td = ctrl(td)
+    torch.testing.assert_close(td["action"], goal - x0, atol=0.02, rtol=0)
+    assert (td["mpc", "cov"] < 0.1).all()  # the adapted covariance has shrunk
