@@ -223,9 +223,13 @@ def test_yaml_file_errors(tmp_path):
 
 def test_builtin_configs_are_valid_and_still_checked():
     from l2o.api import CONFIG_DIR
+    from l2o.config import load_yaml
 
-    paths = sorted(CONFIG_DIR.glob("*.yaml"))
-    assert paths, "no built-in configs"
+    # Experiment configs name their task by spec; other YAML there (tuning results) is data.
+    paths = [
+        p for p in sorted(CONFIG_DIR.glob("*.yaml")) if isinstance(load_yaml(p).get("task"), dict)
+    ]
+    assert CONFIG_DIR / "cartpole.yaml" in paths
     for path in paths:
         experiment_config(str(path))
         with pytest.raises(ConfigError, match="num_samples"):
@@ -234,3 +238,29 @@ def test_builtin_configs_are_valid_and_still_checked():
     assert experiment_config("cartpole").task["name"] == "cartpole"
     with pytest.raises(ConfigError, match="built-in configs: .*cartpole"):
         experiment_config("no_such_config")
+
+
+def test_cost_terms_from_the_config_are_weighted():
+    import torch
+
+    from l2o.api import build_controller
+    from l2o.costs.cartpole import CartpoleSwingupConfig, CartpoleSwingupCost
+    from l2o.costs.generic import ControlEffortConfig, ControlEffortCost
+
+    ctrl = build_controller(
+        {
+            "costs": [
+                {"name": "cartpole_swingup", "weight": 2, "angle": 3.0},
+                {"name": "control_effort", "weight": 0.5, "smoothness": 1.0},
+            ]
+        }
+    )
+    g = torch.Generator().manual_seed(0)
+    states, actions = torch.randn(2, 3, 5, 4, generator=g), torch.randn(2, 3, 5, 1, generator=g)
+    swingup = CartpoleSwingupCost(CartpoleSwingupConfig(angle=3.0))
+    effort = ControlEffortCost(ControlEffortConfig(smoothness=1.0))
+    expected = 2 * swingup.total(states, actions) + 0.5 * effort.total(states, actions)
+    torch.testing.assert_close(ctrl.cost.total(states, actions), expected)
+    # And the effort term is what it says: sum u^2 + smoothness * sum (du)^2.
+    manual = actions.pow(2).sum((-1, -2)) + actions.diff(dim=2).pow(2).sum((-1, -2))
+    torch.testing.assert_close(effort.total(states, actions), manual)
