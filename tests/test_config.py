@@ -236,6 +236,9 @@ def test_builtin_configs_are_valid_and_still_checked():
             experiment_config(str(path), ["controller.num_samples=0"])
     # A built-in config is also found by its bare name.
     assert experiment_config("cartpole").task["name"] == "cartpole"
+    tuned = experiment_config("cartpole", ["update.temperature=0.5", "sampler.num_knots=6"])
+    assert tuned.update["temperature"] == 0.5 and tuned.update["name"] == "mppi"
+    assert tuned.sampler["num_knots"] == 6 and tuned.sampler["name"] == "bspline"
     with pytest.raises(ConfigError, match="built-in configs: .*cartpole"):
         experiment_config("no_such_config")
 
