@@ -12,6 +12,8 @@ update: {name: mppi, temperature: 0.1, normalize_costs: minmax}
 eval:
   samples: [8, 4, 2]
   episodes: 30
+  # Per-N MPPI parameters found by `l2o tune cartpole` (see the file's header).
+  tuned: cartpole_tuned.yaml
 tune:
   samples: [8, 4, 2]
   episodes: 30

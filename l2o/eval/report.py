@@ -67,6 +67,9 @@ def plot(results: dict[str, Any], path: str | Path, x: str = "num_samples") -> P
                 if (m, n) in cell:
                     ax.annotate(f"N={n}", (cell[m, n][x], 100 * cell[m, n]["success_rate"]), fontsize=7)
     ax.set_xscale("log", base=2 if x == "num_samples" else 10)
+    if x == "num_samples":
+        ax.set_xticks(samples, [str(n) for n in samples])
+        ax.minorticks_off()
     ax.set_xlabel("samples per step" if x == "num_samples" else "ms per control step (all envs)")
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(-3, 103)

@@ -37,7 +37,8 @@ def run_episodes(
         the episode record, batch (B, T): ``state`` (B, T + 1, S) with the initial state
         first, ``action`` (B, T, A), ``cost`` (B, T) the model cost of the applied
         plan's best sample, and every key in ``record`` (B, T + 1, ...);
-        timing: ``step_time_s`` mean wall-clock per controller step (all B together),
+        timing: ``step_time_s`` mean wall-clock per controller step (all B together;
+        the first step is excluded as warm-up),
         ``step_time_per_env_s`` that divided by B.
     """
     env = task.make_env(num_episodes, seed, device)
@@ -46,10 +47,11 @@ def run_episodes(
     states, actions, nonfinite, rewards = [td.get(task.state_key)], [], [], []
     extras = {key: [td.get(key)] for key in record}
     step_time = 0.0
-    for _ in range(task.episode_length):
+    for t in range(task.episode_length):
         start = time.perf_counter()
         td = controller(td)
-        step_time += time.perf_counter() - start
+        if t > 0:  # the first step pays one-off costs (kernel loading, allocator warm-up)
+            step_time += time.perf_counter() - start
         actions.append(td.get("action"))
         nonfinite.append(td.get(("mpc", "all_nonfinite")))
         mpc = td.get("mpc")
@@ -80,7 +82,7 @@ def run_episodes(
     result.set("action", episode.get("action"))
     result.set("episode_cost", -episode.get("reward").sum(1))
     timing = {
-        "step_time_s": step_time / t,
-        "step_time_per_env_s": step_time / t / b,
+        "step_time_s": step_time / max(t - 1, 1),
+        "step_time_per_env_s": step_time / max(t - 1, 1) / b,
     }
     return result, timing
