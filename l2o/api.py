@@ -11,7 +11,7 @@ A config names every component by its registered name::
 :func:`experiment_config` checks all of it (names, keys, types, values) before any work.
 
 Example:
-    >>> from l2o.api import build_controller, build_task
+    >>> from l2o.api import build_controller
     >>> ctrl = build_controller({"task": {"name": "cartpole"}, "update": {"name": "cem"}})
     >>> type(ctrl.update_rule).__name__
     'CEMUpdate'
