@@ -49,6 +49,9 @@ class FrankaCostTerm(Cost):
     weight_slots: ClassVar[dict[str, int]] = {}
     param_slots: ClassVar[dict[str, int]] = {}
 
+    def __init__(self, config=None):
+        super().__init__(config if config is not None else self.Config())
+
     def kernel_params(self, scale: float) -> dict[int, float]:
         out = {slot: scale * getattr(self.config, f) for f, slot in self.weight_slots.items()}
         out.update({slot: float(getattr(self.config, f)) for f, slot in self.param_slots.items()})

@@ -169,12 +169,12 @@ def rollout_kernel(
     a_stop = w[STOP_DECEL]
     w_smooth = w[W_SMOOTH]
     w_effort = w[W_EFFORT]
-    total = 0.0
+    total = float(0.0)  # noqa: UP018  (warp: a dynamic variable, not a constant)
     for h in range(horizon):
         dt = dts[h]
         t += dt
         t_left = t_end - t
-        c = 0.0
+        c = float(0.0)  # noqa: UP018
         for j in range(NUM_JOINTS):
             a = wp.clamp(actions[b, n, h, j], lo[j], hi[j])
             v = dq[j] + a * dt

@@ -1,0 +1,179 @@
+"""The Warp rollout and its fused costs against the torch reference (pytorch-kinematics FK),
+on CPU, and on CUDA (``gpu`` marker) against the CPU results."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+pytest.importorskip("warp")
+from tensordict import TensorDict  # noqa: E402
+
+from l2o.costs.base import WeightedSum  # noqa: E402
+from l2o.costs.franka import (  # noqa: E402
+    FrankaGoalConfig,
+    FrankaGoalCost,
+    FrankaJointLimitConfig,
+    FrankaJointLimitCost,
+    FrankaSmoothnessConfig,
+    FrankaSmoothnessCost,
+    FrankaStopCost,
+    FrankaVelocityLimitCost,
+    fused_params,
+)
+from l2o.costs.generic import ControlEffortCost  # noqa: E402
+from l2o.dynamics.franka import (  # noqa: E402
+    FrankaConfig,
+    FrankaDynamics,
+    FrankaTorchDynamics,
+    time_steps,
+)
+
+B, N, H = 3, 40, 30
+
+
+@pytest.fixture(scope="module")
+def warp_model():
+    return FrankaDynamics()
+
+
+@pytest.fixture(scope="module")
+def torch_model():
+    return FrankaTorchDynamics()
+
+
+@pytest.fixture(scope="module")
+def problem(warp_model):
+    g = torch.Generator().manual_seed(0)
+    r = warp_model.robot
+    lo, hi = torch.tensor(r.q_min).float(), torch.tensor(r.q_max).float()
+    state = torch.zeros(B, 22)
+    # near and beyond the limits, so the limit terms are active for some samples
+    state[:, :7] = lo + (hi - lo) * torch.rand(B, 7, generator=g) * 1.1 - 0.05 * (hi - lo)
+    state[:, 7:14] = 2.0 * torch.randn(B, 7, generator=g)
+    state[:, 21] = torch.rand(B, generator=g)
+    actions = 6.0 * torch.randn(B, N, H, 7, generator=g)  # beyond the +-5 bound: clamped
+    goal = torch.tensor([0.5, 0.1, 0.4]) + 0.2 * torch.randn(B, 3, generator=g)
+    goal_quat = torch.nn.functional.normalize(torch.randn(B, 4, generator=g), dim=-1)
+    context = TensorDict({"goal": goal, "goal_quat": goal_quat}, batch_size=[B])
+    return state, actions, context
+
+
+def all_terms():
+    return [
+        FrankaGoalCost(FrankaGoalConfig(orientation=2.0, orientation_terminal=5.0)),
+        FrankaJointLimitCost(),
+        FrankaVelocityLimitCost(),
+        FrankaStopCost(),
+        FrankaSmoothnessCost(FrankaSmoothnessConfig(effort=0.1)),
+    ]
+
+
+def test_storm_schedule():
+    dts = time_steps(FrankaConfig(), 30)
+    assert torch.allclose(dts[:15], torch.full((15,), 0.02, dtype=torch.float64))
+    assert dts[-1] == pytest.approx(0.2)
+    assert dts.sum().item() == pytest.approx(1.95)
+    assert torch.all(dts[15:].diff() > 0)
+    assert torch.allclose(
+        time_steps(FrankaConfig(schedule="uniform"), 7), torch.full((7,), 0.02, dtype=torch.float64)
+    )
+
+
+def test_rollout_matches_torch_reference(warp_model, torch_model, problem):
+    state, actions, _ = problem
+    mine = warp_model.rollout(state, actions)
+    ref = torch_model.rollout(state, actions)
+    assert mine.shape == (B, N, H, 22)
+    torch.testing.assert_close(mine, ref, atol=2e-5, rtol=1e-5)
+    assert mine[..., 14:21].abs().max() <= 5.0  # accelerations clamped to the bound
+
+
+def test_uniform_rollout_matches_step(problem):
+    state, actions, _ = problem
+    model = FrankaDynamics(FrankaConfig(schedule="uniform"))
+    states = model.rollout(state, actions[:, :2, :5])
+    x = state[:, None].expand(B, 2, 22)
+    for t in range(5):
+        x = model.step(x, actions[:, :2, t])
+        torch.testing.assert_close(states[:, :, t], x, atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("index", range(5))
+def test_each_cost_term_matches_torch_reference(warp_model, torch_model, problem, index):
+    state, actions, context = problem
+    term = all_terms()[index]
+    mine = warp_model.rollout_cost(state, actions, term, context)
+    ref = torch_model.rollout_cost(state, actions, term, context)
+    assert mine.shape == (B, N)
+    assert ref.abs().max() > 0  # the term is active in this problem
+    torch.testing.assert_close(mine, ref, rtol=1e-4, atol=1e-3)
+
+
+def test_weighted_sum_is_fused_and_matches(warp_model, torch_model, problem):
+    state, actions, context = problem
+    cost = WeightedSum(all_terms(), [1.0, 2.0, 0.5, 3.0, 1.5])
+    assert fused_params(cost) is not None
+    mine = warp_model.rollout_cost(state, actions, cost, context)
+    ref = torch_model.rollout_cost(state, actions, cost, context)
+    torch.testing.assert_close(mine, ref, rtol=1e-4, atol=1e-2)
+    # and equals the weighted sum of the single terms
+    singles = sum(w * warp_model.rollout_cost(state, actions, t, context)
+                  for t, w in zip(cost.terms, cost.weights))  # fmt: skip
+    torch.testing.assert_close(mine, singles, rtol=1e-4, atol=1e-2)
+
+
+def test_foreign_cost_takes_the_generic_path(warp_model, torch_model, problem):
+    state, actions, context = problem
+    cost = WeightedSum(
+        [FrankaJointLimitCost(), ControlEffortCost(ControlEffortCost.Config())], [1.0, 0.3]
+    )
+    assert fused_params(cost) is None
+    mine = warp_model.rollout_cost(state, actions, cost, context)
+    ref = torch_model.rollout_cost(state, actions, cost, context)
+    torch.testing.assert_close(mine, ref, rtol=1e-4, atol=1e-3)
+
+
+def test_duplicate_terms_are_not_fused():
+    cost = WeightedSum(
+        [FrankaJointLimitCost(FrankaJointLimitConfig(margin=0.1)), FrankaJointLimitCost()],
+        [1.0, 1.0],
+    )
+    assert fused_params(cost) is None
+
+
+def test_goal_cost_prefers_samples_that_reach(warp_model, problem):
+    """A plan that stays still at the goal configuration costs ~0 for the goal term."""
+    state, _, _ = problem
+    q = state[:1, :7].clone()
+    pose, _ = warp_model.forward_kinematics(q)
+    still = torch.zeros(1, 22)
+    still[:, :7] = q
+    context = TensorDict({"goal": pose[:, :3]}, batch_size=[1])
+    c = warp_model.rollout_cost(still, torch.zeros(1, 1, H, 7), FrankaGoalCost(), context)
+    assert c.abs().max() < 1e-3
+
+
+@pytest.mark.gpu
+def test_cuda_matches_cpu(warp_model, problem):
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA device")
+    state, actions, context = problem
+    cost = WeightedSum(all_terms(), [1.0] * 5)
+    cpu = warp_model.rollout_cost(state, actions, cost, context)
+    dev = torch.device("cuda")
+    ctx = context.to(dev)
+    for _ in range(3):  # first call captures the graph, later calls replay it
+        gpu = warp_model.rollout_cost(state.to(dev), actions.to(dev), cost, ctx)
+    torch.testing.assert_close(gpu.cpu(), cpu, rtol=1e-4, atol=1e-2)
+    # replay with new inputs gives new results
+    gpu2 = warp_model.rollout_cost(state.to(dev), (0.5 * actions).to(dev), cost, ctx)
+    cpu2 = warp_model.rollout_cost(state, 0.5 * actions, cost, context)
+    torch.testing.assert_close(gpu2.cpu(), cpu2, rtol=1e-4, atol=1e-2)
+    states = warp_model.rollout(state.to(dev), actions.to(dev))
+    torch.testing.assert_close(
+        states.cpu(), warp_model.rollout(state, actions), atol=1e-4, rtol=1e-4
+    )
+    pose, spheres = warp_model.forward_kinematics(state[:, :7].to(dev))
+    pose_cpu, spheres_cpu = warp_model.forward_kinematics(state[:, :7])
+    torch.testing.assert_close(spheres.cpu(), spheres_cpu, atol=1e-5, rtol=0)
