@@ -110,8 +110,20 @@ def load_config(source: str | Path | Mapping | ExperimentConfig, overrides=()) -
 
 
 def experiment_config(source, overrides=()) -> ExperimentConfig:
-    """Load and fully validate a config: every name resolved, every key and type checked."""
-    raw = load_config(source, overrides)
+    """Load and fully validate a config: every name resolved, every key and type checked.
+
+    Overrides apply on top of the defaults, so ``update.temperature=0.5`` works on a config
+    that does not name its update rule (it tunes the default MPPI).
+    """
+    from l2o.config import to_dict
+
+    raw = load_config(source)
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"a config must be a mapping, got {type(raw).__name__}")
+    defaults = {
+        k: v for k, v in to_dict(ExperimentConfig()).items() if k in ("task", "sampler", "update")
+    }
+    raw = apply_overrides(merge(defaults, raw), list(overrides))
     config = build(ExperimentConfig, raw)
     validate(config)
     return config

@@ -42,7 +42,7 @@ def test_defaults_are_valid():
             "base.name",
             ["halton", "gaussian", "sobol"],
         ),
-        ({"update": {"temperature": 1.0}}, "update", ["mppi", "cem"]),  # no name at all
+        ({"costs": [{"weight": 1.0}]}, "costs[0]", ["cartpole_swingup"]),  # no name at all
     ],
 )
 def test_unknown_component_name(config, key, installed):
@@ -51,6 +51,19 @@ def test_unknown_component_name(config, key, installed):
     assert "nosuch" in message or "missing 'name'" in message
     for name in installed:
         assert name in message
+
+
+def test_spec_without_name_inherits_the_default_component():
+    # A spec (or an override) that names no component tunes the default one.
+    from l2o.api import experiment_config
+
+    assert experiment_config({"update": {"temperature": 1.0}}).update == {
+        "name": "mppi",
+        "temperature": 1.0,
+    }
+    assert experiment_config({}, ["update.temperature=0.5"]).update["temperature"] == 0.5
+    with pytest.raises(ConfigError, match="unknown key update.elite_fraction"):
+        experiment_config({"update": {"elite_fraction": 0.1}})
 
 
 # -- unknown keys: the message lists the valid keys --------------------------------------
