@@ -136,12 +136,15 @@ class MPCController(TensorDictModuleBase):
             update.check_num_samples(n_candidates)
         except ValueError as exc:
             raise ConfigError(f"update: {exc}") from None
-        if update.horizon != config.horizon or update.action_dim != dynamics.action_dim:
-            raise ConfigError(
-                f"update rule was built for horizon {update.horizon} and action_dim "
-                f"{update.action_dim}; the controller has horizon {config.horizon} and "
-                f"action_dim {dynamics.action_dim}"
-            )
+        # Name only the dimensions that disagree, so the message says what to fix.
+        for what, built, have in (
+            ("horizon", update.horizon, config.horizon),
+            ("action_dim", update.action_dim, dynamics.action_dim),
+        ):
+            if built != have:
+                raise ConfigError(
+                    f"update rule was built for {what} {built}; the controller has {what} {have}"
+                )
         self._action_generator = torch.Generator().manual_seed(config.seed + 1)
 
     # -- distribution -------------------------------------------------------------------
@@ -252,9 +255,7 @@ class MPCController(TensorDictModuleBase):
         mean, cov, best = mpc.get("mean"), mpc.get("cov"), mpc.get("best")
         controls = self.candidates(self.sample_controls(mean, cov), mean, best)
         costs = self.evaluate(state, controls, self.context(tensordict))
-        result = self.update_rule.update(
-            mean, cov, costs, controls, mpc.get("update_state", None)
-        )
+        result = self.update_rule.update(mean, cov, costs, controls, mpc.get("update_state", None))
         action = self.first_action(result.mean, result.cov, controls, costs)
         idx = _finite_argmin(costs)
         best_now = controls[torch.arange(controls.shape[0], device=controls.device), idx]

@@ -84,9 +84,28 @@ def test_sampler_with_another_control_dimension_fails():
         MPCController(**objects(a_sampler=2))
 
 
-def test_update_built_for_another_horizon_fails():
-    with pytest.raises(ConfigError, match=r"horizon 20.*controller has horizon 10"):
+def test_update_built_for_another_horizon_fails_naming_only_the_horizon():
+    with pytest.raises(ConfigError, match=r"horizon 20.*controller has horizon 10") as exc:
         MPCController(**objects(update_h=20))
+    assert "action_dim" not in str(exc.value)
+
+
+def test_update_built_for_another_control_dimension_fails_naming_it():
+    parts = objects()
+    parts["update"] = MPPIUpdate(MPPIConfig(), 8, 10, 3)
+    with pytest.raises(ConfigError, match=r"action_dim 3.*controller has action_dim 1") as exc:
+        MPCController(**parts)
+    assert "horizon" not in str(exc.value)
+
+
+def test_update_that_refuses_another_sample_count_fails_naming_it():
+    class FixedN(MPPIUpdate):
+        any_num_samples = False
+
+    parts = objects()
+    parts["update"] = FixedN(MPPIConfig(), 6, 10, 1)
+    with pytest.raises(ConfigError, match=r"update: FixedN was built for 6 samples, got 8"):
+        MPCController(**parts)
 
 
 def test_swapping_in_an_update_object_with_the_wrong_horizon_fails_in_build_controller():
