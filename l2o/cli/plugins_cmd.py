@@ -14,7 +14,7 @@ import json
 import sys
 
 from l2o import registry
-from l2o.config import parse_override
+from l2o.config import ConfigError, parse_override
 
 
 def add_parser(subparsers) -> None:
@@ -88,7 +88,9 @@ def run_list(args: argparse.Namespace) -> int:
         key: max(len(key), *(len(str(r[key])) for r in rows))
         for key in ("kind", "name", "distribution", "version")
     }
-    header = "  ".join(k.upper().ljust(widths[k]) for k in widths) + "  STATUS"
+    header = "  ".join(k.upper().ljust(widths[k]) for k in widths) + (
+        "  ENTRY POINT" if args.no_import else "  STATUS"
+    )
     print(header)
     for r in rows:
         status = (
@@ -105,7 +107,7 @@ def _targets(args: argparse.Namespace) -> list[tuple[str, str]]:
     if args.all:
         return [(i.kind, i.name) for i in registry.plugins(args.kind)]
     if not args.names:
-        raise SystemExit("l2o plugins check: give a NAME or --all")
+        raise ConfigError("give a plugin NAME (see `l2o plugins`) or --all")
     targets = []
     for name in args.names:
         kinds = (
