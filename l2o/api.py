@@ -204,9 +204,7 @@ def build_controller(
         config = experiment_config(config, overrides)
     task = task or make_task(config)
     mpc = controller_config(config, task, **controller_overrides)
-    dynamics = (
-        task.make_dynamics(config.dynamics) if config.dynamics else task.make_dynamics(None)
-    )
+    dynamics = task.make_dynamics(config.dynamics) if config.dynamics else task.make_dynamics(None)
     cost = build_cost(config, task)
     sampler_cls, sampler_cfg = resolve("samplers", config.sampler, "sampler")
     sampler = sampler_cls(sampler_cfg, mpc.num_samples, mpc.horizon, dynamics.action_dim, mpc.seed)
@@ -214,6 +212,4 @@ def build_controller(
         update_cls, update_cfg = resolve("updates", config.update, "update")
         n_candidates = mpc.num_samples + mpc.include_mean + mpc.include_best
         update = update_cls(update_cfg, n_candidates, mpc.horizon, dynamics.action_dim)
-    return MPCController(
-        mpc, sampler, dynamics, cost, update, task.state_key, task.context_keys
-    )
+    return MPCController(mpc, sampler, dynamics, cost, update, task.state_key, task.context_keys)

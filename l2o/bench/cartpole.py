@@ -42,8 +42,11 @@ def _median_step(step, reps: int, warmup: int) -> float:
 def time_l2o(n: int, b: int, horizon: int, backend: str, reps: int, warmup: int) -> float:
     config = experiment_config(
         "cartpole",
-        [f"controller.num_samples={n}", f"controller.horizon={horizon}",
-         f"task.dynamics.backend={backend}"],
+        [
+            f"controller.num_samples={n}",
+            f"controller.horizon={horizon}",
+            f"task.dynamics.backend={backend}",
+        ],
     )
     controller = build_controller(config)
     td = controller.reset(batch_size=b)
@@ -77,9 +80,16 @@ def time_pytorch_mppi(n: int, b: int, horizon: int, reps: int, warmup: int) -> f
     high = dynamics.action_high
     controllers = [
         MPPI(
-            dynamics.step, running_cost, 4, torch.tensor([[25.0]]), num_samples=n,
-            horizon=horizon, terminal_state_cost=terminal_cost, lambda_=1.0,
-            u_min=-high, u_max=high,
+            dynamics.step,
+            running_cost,
+            4,
+            torch.tensor([[25.0]]),
+            num_samples=n,
+            horizon=horizon,
+            terminal_state_cost=terminal_cost,
+            lambda_=1.0,
+            u_min=-high,
+            u_max=high,
         )
         for _ in range(b)
     ]
@@ -105,14 +115,26 @@ def run(args) -> int:
         for n in samples:
             warp = time_l2o(n, b, args.horizon, "warp", args.reps, args.warmup)
             ref = time_l2o(n, b, args.horizon, "torch", max(3, args.reps // 4), 1)
-            peer = None if args.no_peer else time_pytorch_mppi(n, b, args.horizon, args.reps, args.warmup)
-            row = {"B": b, "N": n, "H": args.horizon, "l2o_warp_ms": 1e3 * warp,
-                   "l2o_torch_ms": 1e3 * ref,
-                   "pytorch_mppi_ms": None if peer is None else 1e3 * peer}
+            peer = (
+                None
+                if args.no_peer
+                else time_pytorch_mppi(n, b, args.horizon, args.reps, args.warmup)
+            )
+            row = {
+                "B": b,
+                "N": n,
+                "H": args.horizon,
+                "l2o_warp_ms": 1e3 * warp,
+                "l2o_torch_ms": 1e3 * ref,
+                "pytorch_mppi_ms": None if peer is None else 1e3 * peer,
+            }
             rows.append(row)
             speed = "-" if peer is None else f"{peer / warp:.1f}x"
             peer_txt = "-" if peer is None else f"{1e3 * peer:.3f}"
-            print(f"{b:>4} {n:>5} {1e3 * warp:>12.3f} {1e3 * ref:>13.3f} {peer_txt:>16} {speed:>9}", flush=True)
+            print(
+                f"{b:>4} {n:>5} {1e3 * warp:>12.3f} {1e3 * ref:>13.3f} {peer_txt:>16} {speed:>9}",
+                flush=True,
+            )
     result = {
         "benchmark": "cartpole",
         "machine": machine_description(),

@@ -10,7 +10,7 @@ from l2o.config import ConfigError
 
 
 def parse_samples(text: str) -> list[int]:
-    """"8,4,2" -> [8, 4, 2]; rejects non-integers and counts < 1."""
+    """ "8,4,2" -> [8, 4, 2]; rejects non-integers and counts < 1."""
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -57,7 +57,9 @@ def run(args) -> int:
         methods = config.eval.get("methods", {"mppi": {}})
         unknown = [m for m in wanted if m not in methods]
         if unknown:
-            raise ConfigError(f"--methods: unknown method {unknown[0]!r}; config has {', '.join(methods)}")
+            raise ConfigError(
+                f"--methods: unknown method {unknown[0]!r}; config has {', '.join(methods)}"
+            )
         config.eval["methods"] = {m: methods[m] for m in wanted}
     command = "l2o eval " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     results = evaluate(config, config_dir(args.config), not args.no_progress, command)

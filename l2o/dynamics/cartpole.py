@@ -121,10 +121,10 @@ class CartpoleDynamics(Dynamics):
         """Total mechanical energy, (...,) from state (..., 4) (J)."""
         c = self.config
         x_dot, theta, theta_dot = state[..., 1], state[..., 2], state[..., 3]
-        m, M, l = c.pole_mass, c.cart_mass, c.half_length
+        m, cart, half = c.pole_mass, c.cart_mass, c.half_length
         kinetic = (
-            0.5 * (M + m) * x_dot**2
-            + m * l * x_dot * theta_dot * torch.cos(theta)
-            + (2.0 / 3.0) * m * l**2 * theta_dot**2
+            0.5 * (cart + m) * x_dot**2
+            + m * half * x_dot * theta_dot * torch.cos(theta)
+            + (2.0 / 3.0) * m * half**2 * theta_dot**2
         )
-        return kinetic + m * c.gravity * l * torch.cos(theta)
+        return kinetic + m * c.gravity * half * torch.cos(theta)

@@ -17,8 +17,25 @@ import warp as wp
 from l2o._warp import init_warp
 
 # Kernel parameter vector layout (one source: the dataclasses; this is just the packing).
-_PHYS = ("cart_mass", "pole_mass", "half_length", "gravity", "max_force", "cart_friction", "pole_friction")
-_COST = ("angle", "position", "velocity", "angular_velocity", "force", "terminal", "rail_limit", "rail_penalty")
+_PHYS = (
+    "cart_mass",
+    "pole_mass",
+    "half_length",
+    "gravity",
+    "max_force",
+    "cart_friction",
+    "pole_friction",
+)
+_COST = (
+    "angle",
+    "position",
+    "velocity",
+    "angular_velocity",
+    "force",
+    "terminal",
+    "rail_limit",
+    "rail_penalty",
+)
 
 
 @wp.func
@@ -43,10 +60,7 @@ def _derivative(s: wp.vec4, force: float, p: wp.array(dtype=float)) -> wp.vec4:
 @wp.func
 def _state_cost(s: wp.vec4, c: wp.array(dtype=float)) -> float:
     cost = (
-        c[0] * (1.0 - wp.cos(s[2]))
-        + c[1] * s[0] * s[0]
-        + c[2] * s[1] * s[1]
-        + c[3] * s[3] * s[3]
+        c[0] * (1.0 - wp.cos(s[2])) + c[1] * s[0] * s[0] + c[2] * s[1] * s[1] + c[3] * s[3] * s[3]
     )
     if wp.abs(s[0]) > c[6]:
         cost = cost + c[7]
@@ -70,7 +84,7 @@ def _rollout_cost_kernel(
     horizon = forces.shape[2]
     max_force = phys[4]
     h = dt / float(substeps)
-    total = float(0.0)
+    total = float(0.0)  # noqa: UP018 (Warp: a mutable loop variable must be declared so)
     for t in range(horizon):
         u = wp.clamp(forces[b, n, t], -max_force, max_force)
         for _k in range(substeps):

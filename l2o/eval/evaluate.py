@@ -92,7 +92,9 @@ def machine_description() -> str:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = torch.get_num_threads()
-    return f"{platform.node()} ({cpu}, {cores} cores, torch {torch.__version__}, {platform.system()})"
+    return (
+        f"{platform.node()} ({cpu}, {cores} cores, torch {torch.__version__}, {platform.system()})"
+    )
 
 
 def evaluate(

@@ -60,12 +60,16 @@ def plot(results: dict[str, Any], path: str | Path, x: str = "num_samples") -> P
     methods, samples, cell = _pivot(results)
     fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)
     for m in methods:
-        pts = sorted((cell[m, n][x], 100 * cell[m, n]["success_rate"]) for n in samples if (m, n) in cell)
+        pts = sorted(
+            (cell[m, n][x], 100 * cell[m, n]["success_rate"]) for n in samples if (m, n) in cell
+        )
         ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=m)
         if x == "step_time_ms":
             for n in samples:
                 if (m, n) in cell:
-                    ax.annotate(f"N={n}", (cell[m, n][x], 100 * cell[m, n]["success_rate"]), fontsize=7)
+                    ax.annotate(
+                        f"N={n}", (cell[m, n][x], 100 * cell[m, n]["success_rate"]), fontsize=7
+                    )
     ax.set_xscale("log", base=2 if x == "num_samples" else 10)
     if x == "num_samples":
         ax.set_xticks(samples, [str(n) for n in samples])
@@ -73,7 +77,9 @@ def plot(results: dict[str, Any], path: str | Path, x: str = "num_samples") -> P
     ax.set_xlabel("samples per step" if x == "num_samples" else "ms per control step (all envs)")
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(-3, 103)
-    ax.set_title(f"{results['task_version']} ({results['split']}, {results['rows'][0]['episodes']} episodes)")
+    ax.set_title(
+        f"{results['task_version']} ({results['split']}, {results['rows'][0]['episodes']} episodes)"
+    )
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
@@ -94,7 +100,9 @@ def write_all(results: dict[str, Any], out_dir: str | Path, stem: str = "eval") 
         "plot_time": out_dir / f"{stem}_success_vs_time.png",
     }
     paths["json"].write_text(json.dumps(results, indent=2))
-    paths["markdown"].write_text(table(results, markdown=True) + "\n\n" + provenance(results) + "\n")
+    paths["markdown"].write_text(
+        table(results, markdown=True) + "\n\n" + provenance(results) + "\n"
+    )
     plot(results, paths["plot"])
     plot(results, paths["plot_time"], x="step_time_ms")
     return paths
