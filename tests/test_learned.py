@@ -93,6 +93,28 @@ def test_shapes_for_any_batch_samples_horizon(cls, b, m, h, a, learn_cov):
     assert rule(td)["mean"].shape == (b, h, a)
 
 
+@pytest.mark.parametrize("cost_norm", ["dataset", "relative", "minmax"])
+@pytest.mark.parametrize("k", [0, 1])
+def test_cost_normalisations_and_sequence_inputs(cost_norm, k):
+    b, m, h, a = 3, 5, 4, 2
+    rule = LearnedUpdate(LearnedConfig(hidden=16, cost_norm=cost_norm, sequence_inputs=k), m, h, a)
+    mean, cov, costs = problem(b, m, h, a)
+    rule.net.fit_normalizer(mean, cov, costs)
+    samples = torch.randn(b, m, h, a)
+    out = rule.update(mean, cov, costs, samples)
+    assert out.mean.shape == (b, h, a) and torch.isfinite(out.mean).all()
+    x = rule.net.inputs(mean, cov, costs, samples[:, -1:] if k else None)
+    assert x.shape == (b, rule.net.input_dim)
+    if cost_norm == "minmax":  # invariant to an affine change of the cost scale
+        y = rule.net.inputs(mean, cov, 2.0 * costs + 0.0, samples[:, -1:] if k else None)
+        d = h * a
+        torch.testing.assert_close(x[:, 2 * d : 2 * d + m], y[:, 2 * d : 2 * d + m])
+    if k:  # the last candidate's sequence is read: changing it changes the update
+        other = samples.clone()
+        other[:, -1] += 1.0
+        assert not torch.equal(rule.update(mean, cov, costs, other).mean, out.mean)
+
+
 def test_nonfinite_costs_give_finite_updates():
     rule = LearnedUpdate(LearnedConfig(hidden=16), 4, 5, 2)
     mean, cov, costs = problem()

@@ -230,6 +230,14 @@ class DAggerTrainer(Trainer):
             raise ConfigError(
                 f"train.learner.name: {config.learner.get('name')!r} is not a learned update"
             )
+        if self.learner_cfg.sequence_inputs is None:
+            # The previous-best candidate is not a function of (mean, cov): show it.
+            self.learner_cfg.sequence_inputs = int(self.expert.config.include_best)
+        if self.learner_cfg.sequence_inputs > self.extras:
+            raise ConfigError(
+                f"train.learner.sequence_inputs = {self.learner_cfg.sequence_inputs} but the "
+                f"controller appends only {self.extras} extra candidates"
+            )
         if self.learner_cfg.checkpoint is not None:
             logger.info("train.learner.checkpoint is ignored: training starts fresh")
             self.learner_cfg.checkpoint = None
@@ -351,6 +359,7 @@ class DAggerTrainer(Trainer):
                     "shifted_mean": mean,
                     "shifted_cov": cov,
                     "costs": costs,
+                    "extra_controls": controls[:, self.n :],
                     "expert_mean": expert.mean,
                     "expert_cov": expert.cov,
                     "use_expert": use_expert,
@@ -449,11 +458,15 @@ class DAggerTrainer(Trainer):
         return train, val, len(train), len(val)
 
     # -- training ------------------------------------------------------------------------
-    def _batches(self, data: TensorDictBase, cols: torch.Tensor):
+    def _batches(self, data: TensorDictBase, cols: torch.Tensor, k: int = 0):
+        """(mean, cov, learner costs, last-k candidate sequences or None, expert mean,
+        expert cov) of a block of rows."""
+        seqs = data.get("extra_controls")[:, self.extras - k :] if k else None
         return (
             data.get("shifted_mean"),
             data.get("shifted_cov"),
             data.get("costs")[:, cols],
+            seqs,
             data.get("expert_mean"),
             data.get("expert_cov"),
         )
@@ -465,9 +478,11 @@ class DAggerTrainer(Trainer):
         net.eval()
         total, count = 0.0, 0
         for chunk in val.split(4096):
-            mean, cov, costs, y_mean, y_cov = self._batches(chunk, cols)
-            out = learner.update(mean, cov, costs, torch.empty(0))
-            loss = net.target_loss(out.mean, out.cov, y_mean, y_cov)
+            mean, cov, costs, seqs, y_mean, y_cov = self._batches(
+                chunk, cols, net.spec.sequence_inputs
+            )
+            new_mean, new_cov = net(mean, cov, costs, seqs)
+            loss = net.target_loss(new_mean, new_cov, y_mean, y_cov)
             total += float(loss.sum())
             count += loss.shape[0]
         return total / max(count, 1)
@@ -495,7 +510,8 @@ class DAggerTrainer(Trainer):
         history = {"epoch": [], "train_loss": [], "val_loss": [], "start_val": best_val}
         rows = data.batch_size[0]
         steps = 0
-        mean, cov, costs, y_mean, y_cov = self._batches(data, cols)
+        k = net.spec.sequence_inputs
+        mean, cov, costs, seqs, y_mean, y_cov = self._batches(data, cols, k)
         bar = tqdm(total=cfg.epochs, desc=desc, unit="epoch", leave=False, disable=not cfg.progress)
         bar.set_postfix(val=f"{best_val:.4g}")
         running, seen = torch.zeros(()), 0
@@ -504,7 +520,7 @@ class DAggerTrainer(Trainer):
             perm = torch.randperm(rows, generator=generator)
             for i in range(0, rows, cfg.batch_size):
                 idx = perm[i : i + cfg.batch_size]
-                new_mean, new_cov = net(mean[idx], cov[idx], costs[idx])
+                new_mean, new_cov = net(mean[idx], cov[idx], costs[idx], seqs[idx] if k else None)
                 loss = net.target_loss(new_mean, new_cov, y_mean[idx], y_cov[idx]).mean()
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -571,7 +587,7 @@ class DAggerTrainer(Trainer):
             out.mkdir(parents=True, exist_ok=True)
             buffer = make_buffer(out / "data", capacity)
             boot_rows = buffer_rows(boot_train, boot_train_rows)
-            mean, cov, costs, _, _ = self._batches(boot_rows, cols)
+            mean, cov, costs, _, _, _ = self._batches(boot_rows, cols)
             # Statistics of the training set, fixed from here on (they are the network's
             # input coordinates; moving them would silently change a trained network).
             learner.net.fit_normalizer(mean, cov, costs)

@@ -49,7 +49,7 @@ CHECKPOINT_FORMAT = "l2o-learned-update/1"
 INPUT_CLIP = 10.0
 
 CostInput = Literal["costs", "weights"]
-CostNorm = Literal["dataset", "relative"]
+CostNorm = Literal["dataset", "relative", "minmax"]
 
 
 @dataclass
@@ -74,7 +74,12 @@ class NetSpec:
     """"costs": per-sample total costs; "weights": their softmax weights (ablation)."""
     cost_norm: CostNorm = "dataset"
     """"dataset": standardise raw costs with training-set statistics (the paper);
-    "relative": subtract each step's lowest cost first, then standardise."""
+    "relative": subtract each step's lowest cost first, then standardise; "minmax": each
+    step's costs scaled to [0, 1] (as the MPPI expert does) plus one input, the step's
+    standardised log lowest cost, that keeps the absolute level."""
+    sequence_inputs: int = 0
+    """K: also read the control sequences of the last K candidates. The samples are a
+    function of (mean, cov), but an appended previous-best candidate is not."""
     temperature: float = 1.0
     """Softmax temperature of the "weights" input."""
     min_cov: float = 1e-6
@@ -94,10 +99,14 @@ class UpdateNet(nn.Module):
         super().__init__()
         self.spec = spec
         d = spec.horizon * spec.action_dim
+        #: True when the input carries the "minmax" absolute-level feature.
+        self.has_level = spec.cost_norm == "minmax" and spec.cost_input == "costs"
+        #: Input width: mean, log-cov, M cost features, (level), K sequences.
+        self.input_dim = 2 * d + spec.num_samples + self.has_level + spec.sequence_inputs * d
         heads = 2 if spec.gated else 1  # (h, g) or h only
         out = heads * d * (2 if spec.learn_cov else 1)
         self.mlp = nn.Sequential(
-            nn.Linear(2 * d + spec.num_samples, spec.hidden),
+            nn.Linear(self.input_dim, spec.hidden),
             nn.ReLU(),
             nn.Dropout(spec.dropout),
             nn.Linear(spec.hidden, spec.hidden),
@@ -109,7 +118,7 @@ class UpdateNet(nn.Module):
         with torch.no_grad():
             self.mlp[-1].weight.mul_(0.1)
             self.mlp[-1].bias.zero_()
-        for name, size in (("mean", d), ("logcov", d), ("cost", 1)):
+        for name, size in (("mean", d), ("logcov", d), ("cost", 1), ("level", 1)):
             self.register_buffer(f"{name}_loc", torch.zeros(size))
             self.register_buffer(f"{name}_scale", torch.ones(size))
 
@@ -123,16 +132,33 @@ class UpdateNet(nn.Module):
         if spec.cost_input == "weights":
             return softmax_weights(costs, spec.temperature)
         if spec.cost_norm == "relative":
+            return costs - self._lowest(costs)
+        if spec.cost_norm == "minmax":
             finite = torch.isfinite(costs)
-            low = torch.where(finite, costs, torch.full_like(costs, torch.inf)).amin(-1, True)
-            return costs - low.nan_to_num(0.0, posinf=0.0)
+            low = self._lowest(costs)
+            high = torch.where(finite, costs, torch.full_like(costs, -torch.inf)).amax(-1, True)
+            high = torch.maximum(high.nan_to_num(0.0, neginf=0.0), low)
+            scaled = (costs - low) / (high - low).clamp_min(1e-12)
+            return torch.where(finite, scaled, torch.ones_like(scaled))  # failed: worst
         return costs
+
+    @staticmethod
+    def _lowest(costs: torch.Tensor) -> torch.Tensor:
+        """Each row's lowest finite cost, (B, 1) (0 for a row without one)."""
+        finite = torch.isfinite(costs)
+        low = torch.where(finite, costs, torch.full_like(costs, torch.inf)).amin(-1, True)
+        return low.nan_to_num(0.0, posinf=0.0)
+
+    def _level(self, costs: torch.Tensor) -> torch.Tensor:
+        """The "minmax" input's absolute level: log(1 + lowest cost), (B, 1)."""
+        return torch.log1p(self._lowest(costs).clamp_min(0.0))
 
     @torch.no_grad()
     def fit_normalizer(self, mean: torch.Tensor, cov: torch.Tensor, costs: torch.Tensor):
         """Set the input statistics from training rows: mean, cov (R, H, A), costs (R, M)."""
         d = self.spec.horizon * self.spec.action_dim
         feats = self.cost_features(costs)
+        level = self._level(costs)
         feats = feats[torch.isfinite(feats)]
         logcov = cov.clamp_min(self.spec.min_cov).log().reshape(-1, d)
         for name, x in (("mean", mean.reshape(-1, d)), ("logcov", logcov)):
@@ -144,24 +170,48 @@ class UpdateNet(nn.Module):
             self.cost_loc.fill_(feats.mean())
             scale = feats.std(unbiased=False)
             self.cost_scale.fill_(scale if scale > 1e-6 else 1.0)
+        self.level_loc.fill_(level.mean())
+        scale = level.std(unbiased=False)
+        self.level_scale.fill_(scale if scale > 1e-6 else 1.0)
 
-    def inputs(self, mean: torch.Tensor, cov: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
-        """Standardised network input (B, 2 D + M) from (B, H, A), (B, H, A), (B, M)."""
+    def inputs(
+        self,
+        mean: torch.Tensor,
+        cov: torch.Tensor,
+        costs: torch.Tensor,
+        sequences: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Standardised network input (B, ``input_dim``) from mean, cov (B, H, A), costs
+        (B, M) and, with ``sequence_inputs`` = K, sequences (B, K, H, A)."""
         b = mean.shape[0]
         m = (mean.reshape(b, -1) - self.mean_loc) / self.mean_scale
         logcov = cov.clamp_min(self.spec.min_cov).log().reshape(b, -1)
         s = (logcov - self.logcov_loc) / self.logcov_scale
         c = (self.cost_features(costs) - self.cost_loc) / self.cost_scale
         c = torch.where(torch.isnan(c), torch.full_like(c, INPUT_CLIP), c)
-        x = torch.cat([m, s, c], dim=-1)
+        parts = [m, s, c]
+        if self.has_level:
+            parts.append((self._level(costs) - self.level_loc) / self.level_scale)
+        k = self.spec.sequence_inputs
+        if k:
+            if sequences is None or sequences.shape[1] != k:
+                raise ValueError(f"this network reads {k} candidate sequences (B, {k}, H, A)")
+            seq = (sequences.reshape(b, k, -1) - self.mean_loc) / self.mean_scale
+            parts.append(seq.reshape(b, -1))
+        x = torch.cat(parts, dim=-1)
         return x.clamp(-INPUT_CLIP, INPUT_CLIP)
 
     # -- the update ---------------------------------------------------------------------
     def forward(
-        self, mean: torch.Tensor, cov: torch.Tensor, costs: torch.Tensor
+        self,
+        mean: torch.Tensor,
+        cov: torch.Tensor,
+        costs: torch.Tensor,
+        sequences: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """New (mean, cov), each (B, H, A), from shifted mean, cov (B, H, A), costs (B, M)."""
-        out = self.mlp(self.inputs(mean, cov, costs))
+        """New (mean, cov), each (B, H, A), from shifted mean, cov (B, H, A), costs (B, M)
+        (and the last K candidates' sequences (B, K, H, A) when the spec reads them)."""
+        out = self.mlp(self.inputs(mean, cov, costs, sequences))
         d = self.spec.horizon * self.spec.action_dim
         shape = mean.shape
         chunks = out.split(d, dim=-1)
@@ -265,7 +315,13 @@ class LearnedConfig:
     """Also learn the covariance update (off: the paper keeps the covariance fixed)."""
     cost_norm: CostNorm = "dataset"
     """Cost input: "dataset" standardises raw costs with training-set statistics (the
-    paper); "relative" subtracts each step's lowest cost first."""
+    paper); "relative" subtracts each step's lowest cost first; "minmax" scales each
+    step's costs to [0, 1] and adds the standardised log lowest cost."""
+    sequence_inputs: int | None = None
+    """Also read the control sequences of the last K candidates (1 with the controller's
+    ``include_best``: the previous best is not a function of the mean, so without it the
+    network cannot tell where that candidate lies). None: trainers choose from the
+    controller (1 with ``include_best``, else 0); 0 outside a trainer."""
     temperature: float = 1.0
     """Softmax temperature of the weights input (``learned_weights`` only)."""
 
@@ -276,6 +332,8 @@ class LearnedConfig:
             raise ConfigError(f"dropout must be in [0, 1), got {self.dropout}")
         if self.temperature <= 0:
             raise ConfigError(f"temperature must be > 0, got {self.temperature}")
+        if self.sequence_inputs is not None and self.sequence_inputs < 0:
+            raise ConfigError(f"sequence_inputs must be >= 0, got {self.sequence_inputs}")
 
 
 class LearnedUpdate(UpdateRule):
@@ -307,6 +365,7 @@ class LearnedUpdate(UpdateRule):
                 gated=self.gated,
                 cost_input=self.cost_input,
                 cost_norm=config.cost_norm,
+                sequence_inputs=config.sequence_inputs or 0,
                 temperature=config.temperature,
             )
             self.net = UpdateNet(spec)
@@ -350,7 +409,8 @@ class LearnedUpdate(UpdateRule):
             )
 
     def _update(self, mean, cov, costs, samples, state):
-        new_mean, new_cov = self.net(mean, cov, costs)
+        k = self.net.spec.sequence_inputs
+        new_mean, new_cov = self.net(mean, cov, costs, samples[:, -k:] if k else None)
         return new_mean, new_cov, state
 
     def save(self, path: str | Path, **extra) -> Path:
