@@ -39,9 +39,11 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import sys
 import traceback
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -102,20 +104,33 @@ class _Recorder:
         except _Failed as exc:
             self.results.append(CheckResult(name, False, str(exc)))
         except Exception as exc:  # a plugin may raise anything; the report must go on
-            where = traceback.extract_tb(exc.__traceback__)[-1]
+            where = _origin(exc)
             self.results.append(
-                CheckResult(
-                    name,
-                    False,
-                    f"raised {type(exc).__name__}: {exc} "
-                    f"(at {where.filename.rsplit('/', 1)[-1]}:{where.lineno})",
-                )
+                CheckResult(name, False, f"raised {type(exc).__name__}: {exc} (at {where})")
             )
         else:
             self.results.append(CheckResult(name, True))
 
     def failed(self, name: str, message: str) -> None:
         self.results.append(CheckResult(name, False, message))
+
+
+#: Frames inside these packages are not where a plugin's mistake is.
+_LIBRARIES = ("torch", "tensordict", "torchrl", "numpy", "scipy", "warp")
+
+
+def _origin(exc: BaseException) -> str:
+    """``file:line in function`` of the deepest frame outside the numeric libraries (the
+    plugin's own line, not the torch internals where a bad shape finally broke)."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    roots = []
+    for name in _LIBRARIES:
+        module = sys.modules.get(name)
+        if module is not None and getattr(module, "__file__", None):
+            roots.append(str(Path(module.__file__).parent))
+    ours = [f for f in frames if not any(f.filename.startswith(r) for r in roots)]
+    frame = (ours or frames)[-1]
+    return f"{Path(frame.filename).name}:{frame.lineno} in {frame.name}"
 
 
 def _shape(t: Any) -> str:

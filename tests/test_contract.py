@@ -83,6 +83,11 @@ class NondeterministicDynamics(_Linear):
         return super().step(state, action) + 1e-3 * noise
 
 
+class MatmulDynamics(_Linear):
+    def step(self, state, action):
+        return state @ torch.ones(3, 2, dtype=state.dtype)  # (.., 2) @ (3, 2): torch raises
+
+
 class Float32Dynamics(_Linear):
     def step(self, state, action):
         return super().step(state, action).float()
@@ -139,6 +144,7 @@ GROUPS = {
         "NaNDynamics",
         "NondeterministicDynamics",
         "Float32Dynamics",
+        "MatmulDynamics",
     ],
     "l2o.costs": ["WrongShapeCost", "NaNCost"],
     "l2o.updates": ["WrongShapeUpdate", "NaNUpdate", "NondeterministicUpdate", "NaNUnsafeUpdate"],
@@ -255,6 +261,13 @@ def test_dynamics_that_change_the_dtype(broken):
     assert "shape+dtype: step (B=1, N=1, H=1, float32)" not in bad
 
 
+def test_an_exception_names_the_plugins_line_not_torchs(broken):
+    bad = failed(check_plugin("dynamics", "matmuldynamics"))
+    message = bad["shape+dtype: step (B=2, N=4, H=5, float32)"]
+    assert message.startswith("raised RuntimeError:")
+    assert "(at l2o_broken_plugins.py:" in message and "in step)" in message
+
+
 def test_wrong_shape_and_nan_costs(broken):
     bad = failed(check_plugin("costs", "wrongshapecost"))
     assert (
@@ -344,6 +357,11 @@ def test_cli_check_params(capsys):
     rc = l2o_main(["plugins", "check", "mppi", "--param", "temperature=-1", "-q"])
     assert rc == 1
     assert "temperature must be > 0" in capsys.readouterr().out
+
+
+def test_cli_check_without_a_name_is_a_usage_error(capsys):
+    assert l2o_main(["plugins", "check"]) == 2
+    assert "--all" in capsys.readouterr().err
 
 
 def test_cli_check_unknown_name(capsys):
