@@ -69,14 +69,17 @@ PYEOF
 }
 
 test_plugins() {
+  # Both steps always run, so one failure does not hide the other; the status is theirs.
+  status=0
   echo "+ l2o plugins check --all -q"
-  l2o plugins check --all -q
+  l2o plugins check --all -q || status=1
   dirs=()
   for dir in $(plugin_dirs); do
     [ -d "$dir/tests" ] && dirs+=("$dir/tests")
   done
   echo "+ pytest ${dirs[*]}"
-  "$PY" -m pytest -q "${dirs[@]}"
+  "$PY" -m pytest -q "${dirs[@]}" || status=1
+  return $status
 }
 
 case "$mode" in
