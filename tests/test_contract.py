@@ -394,3 +394,38 @@ def test_check_uses_float64_and_float32():
     names = [r.name for r in check_plugin("dynamics", "cartpole")]
     assert any("float32" in n for n in names) and any("float64" in n for n in names)
     assert torch.get_default_dtype() == torch.float32
+
+
+def test_optional_hooks_give_the_ordinary_inputs_of_a_narrow_domain():
+    from tensordict import TensorDict
+
+    from l2o.costs.base import Cost
+    from l2o.dynamics.base import Dynamics
+
+    class PositiveDynamics(Dynamics):
+        """Defined for positive states only (a log), like a model of concentrations."""
+
+        state_dim = 2
+        action_dim = 1
+
+        def step(self, state, action):
+            return state * torch.exp(0.01 * torch.log(state) + 0.01 * action)
+
+    class GoalCost(Cost):
+        """Needs a (B, S) goal in its context."""
+
+        state_dim = 2
+        action_dim = 1
+
+        def running(self, states, actions, context):
+            return (states - context["goal"][:, None, None]).pow(2).sum(-1)
+
+    assert failed(check_component("dynamics", PositiveDynamics))  # randn states: NaN
+    PositiveDynamics.example_states = lambda self, b, gen: (
+        1.0 + torch.rand(b, 2, generator=gen, dtype=torch.float64)
+    )
+    assert failed(check_component("dynamics", PositiveDynamics)) == {}
+
+    assert failed(check_component("costs", GoalCost))  # no context: the cost raises
+    GoalCost.example_context = lambda self, b: TensorDict({"goal": torch.zeros(b, 2)}, [b])
+    assert failed(check_component("costs", GoalCost)) == {}
