@@ -99,6 +99,7 @@ def run_list(args: argparse.Namespace) -> int:
         print("  ".join(str(r[k]).ljust(widths[k]) for k in widths) + "  " + status)
     broken = sum(1 for r in rows if r["error"])
     if broken:
+        sys.stdout.flush()  # keep the note after the table when both go to a terminal
         print(f"\n{broken} plugin(s) failed to import; the others are usable.", file=sys.stderr)
     return 0
 
@@ -116,8 +117,8 @@ def _targets(args: argparse.Namespace) -> list[tuple[str, str]]:
             else [k for k in registry.GROUPS if name in registry.available(k)]
         )
         if not kinds:
-            installed = ", ".join(sorted({i.name for i in registry.plugins()}))
-            raise registry.UnknownPluginError("plugins", name, installed.split(", "))
+            installed = sorted({i.name for i in registry.plugins()})
+            raise registry.UnknownPluginError("plugins", name, installed)
         targets += [(k, name) for k in kinds]
     return targets
 
@@ -147,5 +148,6 @@ def run_check(args: argparse.Namespace) -> int:
             if not args.quiet or not r.passed:
                 print(f"  {r}")
     if failed_plugins:
+        sys.stdout.flush()
         print(f"{failed_plugins} plugin(s) failed their contract", file=sys.stderr)
     return 1 if failed_plugins else 0
