@@ -191,3 +191,25 @@ def test_sigkill_mid_run_then_resume_keeps_every_row_once(tmp_path):
     b = restore_buffer(run / "M2" / "data", rows, rows).storage[:rows]
     assert torch.equal(a["episode"], b["episode"]) and torch.equal(a["step"], b["step"])
     torch.testing.assert_close(a["shifted_mean"], b["shifted_mean"])
+
+
+def test_learner_only_rollouts_match_the_learners_own_controller(tmp_path):
+    # beta = 0: every step is the learner's, so the collected trajectory must be exactly the
+    # one its own M-sample controller produces at test time (no expert information leaks,
+    # e.g. through the warm-started previous-best candidate).
+    trainer = tiny_trainer(tmp_path)
+    learner = trainer.make_learner(2)
+    with torch.no_grad():
+        for p in learner.net.parameters():
+            p.add_(0.2 * torch.randn_like(p))
+    path = learner.save(tmp_path / "net.pt")
+    rows = trainer.collect(3, 3000, 0, 0.0, learner, 2, torch.Generator().manual_seed(0))
+    assert not rows["use_expert"].any()
+    raw = method_config(trainer.experiment, trainer.eval_overrides(2, path), 2, None)
+    ctrl = build_controller(experiment_config(raw))
+    from l2o.eval.rollout import run_episodes
+
+    episode, _ = run_episodes(ctrl, trainer.task, 3, 3000, record=())
+    torch.testing.assert_close(
+        rows["action"].reshape(3, 20, 1), episode["action"], rtol=1e-5, atol=1e-5
+    )

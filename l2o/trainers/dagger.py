@@ -19,7 +19,8 @@ Rows (one per environment and control step) are TensorDicts in TorchRL replay bu
 disk (``ReplayBuffer`` + ``LazyMemmapStorage``, memory-mapped): ``shifted_mean``,
 ``shifted_cov`` (H, A), ``costs`` (N') the costs of all expert candidates (the learner's
 M' are a fixed subset of columns, so the bootstrap serves every M), ``expert_mean``,
-``expert_cov`` (H, A), ``use_expert`` () and ``episode``/``step`` ().
+``expert_cov`` (H, A), ``extra_controls`` (N' - N, H, A) the appended candidates,
+``use_expert`` (), the applied ``action`` (A) and ``episode``/``step`` ().
 
 Crash safety: after every iteration the buffers' metadata is dumped and a checkpoint
 (network, optimiser, rows committed, iteration, RNG states, history) replaces the old one
@@ -363,9 +364,15 @@ class DAggerTrainer(Trainer):
                     "expert_mean": expert.mean,
                     "expert_cov": expert.cov,
                     "use_expert": use_expert,
+                    "action": action,
                 }
             )
             idx = costs.nan_to_num(torch.inf).argmin(-1)
+            if beta < 1.0:
+                # The warm-started "best" candidate must be the acting optimizer's own: the
+                # learner's controller at test time never sees the expert's other samples.
+                l_idx = cols[l_costs.nan_to_num(torch.inf).argmin(-1)]
+                idx = torch.where(use_expert, idx, l_idx)
             best_now = controls[arange, idx]
             tail = cfg.tail
             td.set(
