@@ -66,12 +66,12 @@ class MPCConfig:
 
     def __post_init__(self):
         if self.num_samples < 1:
-            raise ConfigError(f"controller.num_samples must be >= 1, got {self.num_samples}")
+            raise ConfigError(f"num_samples must be >= 1, got {self.num_samples}")
         if self.horizon < 1:
-            raise ConfigError(f"controller.horizon must be >= 1, got {self.horizon}")
+            raise ConfigError(f"horizon must be >= 1, got {self.horizon}")
         stds = self.noise_std if isinstance(self.noise_std, list) else [self.noise_std]
         if any(s <= 0 for s in stds):
-            raise ConfigError(f"controller.noise_std must be > 0, got {self.noise_std}")
+            raise ConfigError(f"noise_std must be > 0, got {self.noise_std}")
 
 
 def _finite_argmin(costs: torch.Tensor) -> torch.Tensor:

@@ -13,7 +13,7 @@ eval:
   samples: [8, 4, 2]
   episodes: 30
   # Per-N MPPI parameters found by `l2o tune cartpole` (see the file's header).
-  tuned: cartpole_tuned.yaml
+  tuned: tuned/cartpole.yaml
 tune:
   samples: [8, 4, 2]
   episodes: 30
