@@ -11,6 +11,8 @@ named check, so a plugin author reads exactly which promise is broken:
 * determinism: the same seed (samplers) or the same inputs (dynamics, costs, update rules)
   give bit-identical outputs;
 * no NaN or infinity on ordinary inputs;
+* purity and batch independence: inputs are not modified in place, and one environment
+  (or sample) alone gives what it gets inside a batch;
 * update rules also: NaN/inf costs are safe (finite output, zero weight for those samples,
   the shifted distribution kept when no cost is finite), and a recurrent state has batch B;
 * tasks: the plant is a valid batched TorchRL env whose episodes do not depend on the batch
@@ -169,6 +171,15 @@ def _same(a: torch.Tensor, b: torch.Tensor, what: str) -> None:
     if not torch.allclose(a, b, rtol=0.0, atol=0.0, equal_nan=True):
         diff = (torch.nan_to_num(a) - torch.nan_to_num(b)).abs().max().item()
         raise _Failed(f"{what} differs between two identical runs (max difference {diff:.3g})")
+
+
+def _close(a: torch.Tensor, b: torch.Tensor, what: str) -> None:
+    """Equal up to float rounding (a batch of another size may take another kernel)."""
+    _expect(a.shape == b.shape, f"{what}: shape {_shape(a)} vs {_shape(b)}")
+    tol = 1e-4 if a.dtype == torch.float32 else 1e-8
+    if not torch.allclose(a, b, rtol=tol, atol=tol, equal_nan=True):
+        diff = (torch.nan_to_num(a) - torch.nan_to_num(b)).abs().max().item()
+        raise _Failed(f"{what} depends on the rest of the batch (max difference {diff:.3g})")
 
 
 def _make_config(cls: type, params: Mapping[str, Any] | None, rec: _Recorder):
@@ -334,6 +345,14 @@ def check_dynamics(cls: type, params=None, device="cpu") -> list[CheckResult]:
         )
     with rec.check("determinism: same inputs, same rollout"):
         _same(dyn.rollout(x, us), dyn.rollout(x, us), "rollout()")
+    with rec.check("purity: rollout leaves its inputs unchanged"):
+        x0, u0 = x.clone(), us.clone()
+        dyn.rollout(x, us)
+        _expect(torch.equal(x, x0), "rollout() modified the state in place")
+        _expect(torch.equal(us, u0), "rollout() modified the actions in place")
+    with rec.check("batch independence: environment 0 alone gives the same rollout"):
+        # Environments are independent problems: no statistic may mix them.
+        _close(dyn.rollout(x[:1], us[:1]), dyn.rollout(x, us)[:1], "rollout() of env 0")
 
     class _Quadratic(Cost):
         def running(self, states, actions, context):
@@ -443,6 +462,20 @@ def check_cost(cls: type, params=None, device="cpu", state_dim=None, action_dim=
     with rec.check("determinism: same inputs, same total"):
         states, actions, ctx = inputs(3, 5, 6, torch.float64)
         _same(cost.total(states, actions, ctx), cost.total(states, actions, ctx), "total()")
+    with rec.check("purity: total leaves its inputs unchanged"):
+        states, actions, ctx = inputs(3, 5, 6, torch.float64)
+        s0, a0 = states.clone(), actions.clone()
+        cost.total(states, actions, ctx)
+        _expect(torch.equal(states, s0), "total() modified the states in place")
+        _expect(torch.equal(actions, a0), "total() modified the actions in place")
+    with rec.check("batch independence: sample 0 alone costs the same"):
+        # Samples are independent candidates (environments may share a context).
+        states, actions, ctx = inputs(3, 5, 6, torch.float64)
+        _close(
+            cost.total(states[:, :1], actions[:, :1], ctx),
+            cost.total(states, actions, ctx)[:, :1],
+            "total() of sample 0",
+        )
     return rec.results
 
 
@@ -530,6 +563,21 @@ def check_update(cls: type, params=None, device="cpu") -> list[CheckResult]:
             outs.append(run(rule, _update_inputs(b, n, h, a, dtype, device), state))
         _same(outs[0].mean, outs[1].mean, "new mean")
         _same(outs[0].cov, outs[1].cov, "new cov")
+    with rec.check("purity: update leaves its inputs unchanged"):
+        rule, state = fresh()
+        inputs = _update_inputs(b, n, h, a, dtype, device)
+        before = [t.clone() for t in inputs]
+        run(rule, inputs, state)
+        for what, t, t0 in zip(("mean", "cov", "costs", "samples"), inputs, before):
+            _expect(torch.equal(t, t0), f"update() modified the {what} in place")
+    with rec.check("batch independence: environment 0 alone gets the same update"):
+        rule, state = fresh()
+        inputs = _update_inputs(b, n, h, a, dtype, device)
+        whole = run(rule, inputs, state)
+        rule, state = fresh()
+        alone = run(rule, [t[:1] for t in inputs], state[:1] if state is not None else None)
+        _close(alone.mean, whole.mean[:1], "new mean of env 0")
+        _close(alone.cov, whole.cov[:1], "new cov of env 0")
     with rec.check("recurrent: a second update with the returned state stays finite"):
         rule, state = fresh()
         inputs = _update_inputs(b, n, h, a, dtype, device)

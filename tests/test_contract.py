@@ -88,6 +88,12 @@ class MatmulDynamics(_Linear):
         return state @ torch.ones(3, 2, dtype=state.dtype)  # (.., 2) @ (3, 2): torch raises
 
 
+class BatchMixingDynamics(_Linear):
+    def step(self, state, action):
+        # "Normalises" by the batch mean: each environment's future depends on the others.
+        return super().step(state, action) - 0.01 * state.mean(0, keepdim=True)
+
+
 class Float32Dynamics(_Linear):
     def step(self, state, action):
         return super().step(state, action).float()
@@ -126,6 +132,13 @@ class NondeterministicUpdate(UpdateRule):
         return mean + 0.01 * noise, cov, state
 
 
+class InPlaceUpdate(UpdateRule):
+    def _update(self, mean, cov, costs, samples, state):
+        w = torch.softmax(-costs, -1)[:, :, None, None]
+        mean += 0.5 * ((w * samples).sum(1) - mean)  # overwrites the controller's warm start
+        return mean, cov, state
+
+
 class NaNUnsafeUpdate(UpdateRule):
     def _update(self, mean, cov, costs, samples, state):
         # Ignores the costs: a sample whose cost is NaN still pulls the mean.
@@ -145,9 +158,16 @@ GROUPS = {
         "NondeterministicDynamics",
         "Float32Dynamics",
         "MatmulDynamics",
+        "BatchMixingDynamics",
     ],
     "l2o.costs": ["WrongShapeCost", "NaNCost"],
-    "l2o.updates": ["WrongShapeUpdate", "NaNUpdate", "NondeterministicUpdate", "NaNUnsafeUpdate"],
+    "l2o.updates": [
+        "WrongShapeUpdate",
+        "NaNUpdate",
+        "NondeterministicUpdate",
+        "NaNUnsafeUpdate",
+        "InPlaceUpdate",
+    ],
 }
 
 
@@ -261,6 +281,19 @@ def test_dynamics_that_change_the_dtype(broken):
     assert "shape+dtype: step (B=1, N=1, H=1, float32)" not in bad
 
 
+def test_dynamics_that_mix_environments(broken):
+    bad = failed(check_plugin("dynamics", "batchmixingdynamics"))
+    assert list(bad) == ["batch independence: environment 0 alone gives the same rollout"]
+    assert "depends on the rest of the batch" in next(iter(bad.values()))
+
+
+def test_update_that_writes_into_its_inputs(broken):
+    bad = failed(check_plugin("updates", "inplaceupdate"))
+    assert bad["purity: update leaves its inputs unchanged"] == (
+        "update() modified the mean in place"
+    )
+
+
 def test_an_exception_names_the_plugins_line_not_torchs(broken):
     bad = failed(check_plugin("dynamics", "matmuldynamics"))
     message = bad["shape+dtype: step (B=2, N=4, H=5, float32)"]
@@ -340,7 +373,7 @@ def test_cli_check_prints_failures_and_exits_1(broken, capsys):
 def test_cli_check_passes_for_a_builtin(capsys):
     assert l2o_main(["plugins", "check", "mppi"]) == 0
     out = capsys.readouterr().out
-    assert "updates/mppi: 14/14 checks passed [ok]" in out
+    assert "updates/mppi: 16/16 checks passed [ok]" in out
     assert "PASS  NaN safety: no finite cost keeps the shifted distribution" in out
 
 
