@@ -232,10 +232,16 @@ def check_sampler(cls: type, params=None, device="cpu") -> list[CheckResult]:
         s.sample(dtype=torch.float64)
         s.reset()
         _same(before, s.sample(dtype=torch.float64), "sample() after reset()")
-    with rec.check("fixed: a fixed sampler returns the same set every call"):
+    with rec.check("fixed: a fixed sampler repeats its set, a fresh one draws anew"):
         s = cls(config, n, h, a, seed=0)
+        first = s.sample().clone()
         if s.fixed:
-            _same(s.sample().clone(), s.sample(), "second sample() of a fixed sampler")
+            _same(first, s.sample(), "second sample() of a fixed sampler")
+        else:
+            _expect(
+                not torch.equal(first, s.sample()),
+                "fixed is False but the second sample() equals the first",
+            )
 
     with rec.check("statistics: roughly standard normal (N=512, H=16, A=2)"):
         # Loose bounds: structured sets are exactly balanced, pseudo-random ones are within
@@ -699,7 +705,9 @@ def _closed_loop(task, device) -> None:
     from l2o.updates.mppi import MPPIConfig, MPPIUpdate
 
     dyn, cost = task.make_dynamics(), task.make_cost()
-    defaults = {k: v for k, v in task.controller_defaults().items() if k in _field_names(MPCConfig)}
+    defaults = task.controller_defaults()
+    unknown = sorted(set(defaults) - _field_names(MPCConfig))
+    _expect(not unknown, f"controller_defaults() has keys the controller lacks: {unknown}")
     mpc = MPCConfig(**{**defaults, "num_samples": 4, "horizon": 5})
     ctrl = MPCController(
         mpc,
