@@ -12,3 +12,10 @@ update: {name: mppi, temperature: 0.03, normalize_costs: minmax}
 eval:
   samples: [8, 4, 2]
   episodes: 30
+tune:
+  samples: [8, 4, 2]
+  episodes: 30
+  grid:
+    update.temperature: [0.03, 0.1]
+    controller.noise_std: [1.0, 2.0]
+  output: runs/tune_pendulum/tuned.yaml

@@ -157,3 +157,28 @@ def test_l2o_eval_runs_end_to_end(tmp_path, capsys):
     assert set(rows) == {8, 2}
     assert result["task_version"] == "pendulum-v1"
     assert all(r["episodes"] == 3 and 0.0 <= r["success_rate"] <= 1.0 for r in rows.values())
+
+
+def test_l2o_tune_runs_on_the_plugin_config(tmp_path):
+    out = tmp_path / "tuned.yaml"
+    rc = l2o_main(
+        [
+            "tune",
+            str(CONFIG),
+            "task.episode_length=20",
+            "tune.grid={update.temperature: [0.03, 0.1]}",
+            "--samples",
+            "4",
+            "--episodes",
+            "2",
+            "--no-progress",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    import yaml
+
+    tuned = yaml.safe_load(out.read_text())
+    assert set(tuned["samples"]) == {4}
+    assert tuned["samples"][4]["config"]["update"]["temperature"] in (0.03, 0.1)
