@@ -32,9 +32,17 @@ train:
   batch_size: 256
   lr: 1.0e-3
   learner: {name: learned, hidden: 512, dropout: 0.1}
+# The comparison table (run from the repository root, after the trainings):
+#   l2o tune cartpole            # MPPI re-tuned for every sample count (the baseline)
+#   l2o train cartpole_l2o       # DAgger learners for 8, 4, 2 samples
+#   l2o train cartpole_bc        # behaviour-cloning learners, same budget
+#   l2o eval cartpole_l2o
+# Each learner runs under the expert's controller and sampler settings (the distribution
+# it was trained on), which the trainer writes into its learned.yaml.
 eval:
   samples: [8, 4, 2]
   episodes: 30
   methods:
-    mppi: {}
+    mppi: {tuned: runs/tune_cartpole/tuned.yaml}
     l2o: {tuned: runs/train_cartpole_l2o/learned.yaml}
+    bc: {tuned: runs/train_cartpole_bc/learned.yaml}

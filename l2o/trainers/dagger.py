@@ -234,10 +234,11 @@ class DAggerTrainer(Trainer):
         if self.learner_cfg.sequence_inputs is None:
             # The previous-best candidate is not a function of (mean, cov): show it.
             self.learner_cfg.sequence_inputs = int(self.expert.config.include_best)
-        if self.learner_cfg.sequence_inputs > self.extras:
+        fewest = min(config.learner_samples) + self.extras
+        if self.learner_cfg.sequence_inputs > fewest:
             raise ConfigError(
                 f"train.learner.sequence_inputs = {self.learner_cfg.sequence_inputs} but the "
-                f"controller appends only {self.extras} extra candidates"
+                f"smallest learner has only {fewest} candidates"
             )
         if self.learner_cfg.checkpoint is not None:
             logger.info("train.learner.checkpoint is ignored: training starts fresh")
@@ -468,10 +469,20 @@ class DAggerTrainer(Trainer):
     def _batches(self, data: TensorDictBase, cols: torch.Tensor, k: int = 0):
         """(mean, cov, learner costs, last-k candidate sequences or None, expert mean,
         expert cov) of a block of rows."""
-        seqs = data.get("extra_controls")[:, self.extras - k :] if k else None
+        mean, cov = data.get("shifted_mean"), data.get("shifted_cov")
+        seqs = None
+        if k:
+            extra = data.get("extra_controls")
+            if k > self.extras:
+                # Earlier candidates are samples: rebuild them from the fixed set, exactly
+                # as the controller draws them (they are not stored).
+                m = len(cols) - self.extras
+                samples = self.expert.sample_controls(mean, cov)[:, :m]
+                extra = torch.cat([samples, extra], dim=1)
+            seqs = extra[:, extra.shape[1] - k :]
         return (
-            data.get("shifted_mean"),
-            data.get("shifted_cov"),
+            mean,
+            cov,
             data.get("costs")[:, cols],
             seqs,
             data.get("expert_mean"),

@@ -23,7 +23,10 @@ rule around it is the TensorDict boundary. A checkpoint is a dict with ``"meta"`
 dimensions and architecture) and ``"model"`` (the network's state dict); trainers write it
 with :func:`save_checkpoint` and a config loads it by path::
 
-    update: {name: learned, checkpoint: runs/cartpole_l2o/M{num_samples}/final.pt}
+    update: {name: learned, checkpoint: runs/train_cartpole_l2o/M4/final.pt}
+
+(for an evaluation over several sample counts, the trainers' ``learned.yaml`` names the
+checkpoint of each count; give it as the method's ``tuned`` file).
 """
 
 from __future__ import annotations
@@ -305,8 +308,8 @@ class LearnedConfig:
 
     checkpoint: str | None = None
     """Trained weights and normalisation statistics. ``{num_samples}`` in the path is
-    replaced by the sample count, so one spec serves checkpoints trained per count. None:
-    an untrained network (what trainers start from)."""
+    replaced by the number of candidates the rule receives (samples plus the controller's
+    extra mean/best candidates). None: an untrained network (what trainers start from)."""
     hidden: int = 1024
     """Width of m_phi's two hidden layers (paper: 1024 Cartpole, 2048 / 4096 Franka)."""
     dropout: float = 0.1
