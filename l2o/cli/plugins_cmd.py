@@ -124,8 +124,12 @@ def _targets(args: argparse.Namespace) -> list[tuple[str, str]]:
 
 
 def run_check(args: argparse.Namespace) -> int:
+    import torch
+
     from l2o.contract import check_plugin
 
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        raise ConfigError(f"--device {args.device}: torch sees no CUDA device here")
     params = {}
     for text in args.param:
         path, value = parse_override(text)
