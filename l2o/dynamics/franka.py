@@ -166,6 +166,7 @@ class FrankaDynamics(_FrankaBase):
         self._k = franka_warp
         self._consts: dict[str, dict] = {}
         self._graphs: dict[tuple, dict] = {}
+        self._fused: dict[int, tuple] = {}
 
     # -- constant inputs, per device ----------------------------------------------------
     def _constants(self, device: torch.device) -> dict:
@@ -252,10 +253,20 @@ class FrankaDynamics(_FrankaBase):
         """Total cost (B, N): fused in one kernel when ``cost`` is made of Franka terms."""
         from l2o.costs.franka import fused_params
 
-        fused = fused_params(cost)
+        key = id(cost)
+        cached = self._fused.get(key)
+        if cached is None or cached[0] is not cost:
+            # cost configs are read once per cost object (the kernel's parameter vector)
+            cached = (cost, fused_params(cost), {})
+            self._fused[key] = cached
+        _, fused, per_device = cached
         if fused is None:
             return super().rollout_cost(state, actions, cost, context)
         params, use_rot = fused
+        dev_key = str(actions.device)
+        if dev_key not in per_device:
+            per_device[dev_key] = params.to(actions.device)
+        params = per_device[dev_key]
         if context is None or "goal" not in context.keys():
             raise KeyError("the Franka costs need context['goal'] (B, 3)")
         goal = context.get("goal")
@@ -263,7 +274,6 @@ class FrankaDynamics(_FrankaBase):
         if use_rot and goal_quat is None:
             raise KeyError("an orientation weight needs context['goal_quat'] (B, 4)")
         b, n = actions.shape[:2]
-        params = params.to(actions.device)
         if actions.is_cuda and self.config.cuda_graph:
             return self._graph_launch(state, actions, goal, goal_quat, params)
         out = torch.empty(b, n, device=actions.device, dtype=torch.float32)
@@ -280,29 +290,43 @@ class FrankaDynamics(_FrankaBase):
         dts = self.dts(h, device)
         compute_cost = cost_out is not None
         use_rot = goal_quat is not None
+
+        def arr(t):  # a bare descriptor: cheaper to build and pass than a wp.array
+            return wp.from_torch(t.to(f32).contiguous(), return_ctype=True)
+
         wp.launch(
             self._k.rollout_kernel,
             dim=(b, n),
             inputs=[
-                wp.from_torch(state.to(f32).contiguous()),
-                wp.from_torch(actions.to(f32).contiguous()),
-                wp.from_torch(dts),
+                arr(state),
+                arr(actions),
+                self._dts_array(h, device, dts),
                 c["offsets"],
                 c["alphas"],
                 c["ee"],
                 c["limits"],
-                wp.from_torch(goal.to(f32).contiguous()) if compute_cost else c["dummy2"],
-                wp.from_torch(goal_quat.to(f32).contiguous()) if use_rot else c["dummy2"],
-                wp.from_torch(params.to(f32).contiguous()),
+                arr(goal) if compute_cost else c["dummy2"],
+                arr(goal_quat) if use_rot else c["dummy2"],
+                arr(params),
                 int(compute_cost),
                 int(use_rot),
                 int(states_out is not None),
-                wp.from_torch(states_out) if states_out is not None else c["dummy4"],
-                wp.from_torch(cost_out) if compute_cost else c["dummy2"],
+                arr(states_out) if states_out is not None else c["dummy4"],
+                arr(cost_out) if compute_cost else c["dummy2"],
             ],
             device=_wp_device(device),
             stream=_wp_stream(device),
         )
+
+    def _dts_array(self, horizon: int, device, dts: torch.Tensor):
+        """The (H,) step lengths as a cached warp array (``dts`` stays alive in the cache)."""
+        import warp as wp
+
+        arrays = self._constants(device)["arrays"]
+        key = ("dts", horizon)
+        if key not in arrays:
+            arrays[key] = wp.from_torch(dts)
+        return arrays[key]
 
     def _graph_launch(self, state, actions, goal, goal_quat, params) -> torch.Tensor:
         """CUDA: copy the inputs into static buffers and replay the captured launch."""

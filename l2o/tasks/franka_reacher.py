@@ -110,7 +110,16 @@ class FrankaReacherTask(Task):
         return Seeds(test=1100, validation=2100, train=3100)
 
     def controller_defaults(self) -> dict:
-        return {"horizon": 30, "noise_std": 2.0, "tail": "zero"}
+        # Small noise: acceleration noise integrates twice over the ~1.95 s look-ahead, so
+        # std 0.05 rad/s^2 already moves the end effector by centimetres at the horizon's
+        # end; the mean builds up larger accelerations over successive steps.
+        return {
+            "horizon": 30,
+            "noise_std": 0.05,
+            "tail": "zero",
+            "include_mean": True,
+            "include_best": True,
+        }
 
     # -- model and cost -------------------------------------------------------------------------
     def make_dynamics(self, spec=None):

@@ -1,0 +1,213 @@
+"""Franka MPC step time: the Warp kernels against the torch reference, in the same run.
+
+For every B (environments) and N (samples) at horizon H, times one MPC step for all B
+environments together (median of ``--reps`` steps after ``--warmup``):
+
+* ``controller`` mode (default when tensordict is installed): the library's
+  :class:`~l2o.controller.MPCController` with the Franka Reacher's default sampler (Halton
+  knots through a cubic B-spline), MPPI update and cost, model ``franka`` (Warp) or
+  ``franka_torch`` (the torch reference: python loop over H, pytorch-kinematics FK);
+* ``kernel`` mode (needs only torch and warp, e.g. on a bare GPU machine): a minimal MPPI
+  step in plain torch around the same ``rollout_cost`` (fixed Gaussian perturbations,
+  clamp, fused rollout + cost, softmax weights, weighted mean, shift).
+
+The torch peer is skipped where B x N exceeds ``--peer-max`` (it takes minutes per step
+there on a CPU). Throughput is reported as state-steps per second, B N H / step time.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import platform
+import statistics
+import time
+from datetime import datetime, timezone
+
+import torch
+
+logger = logging.getLogger(__name__)
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--samples", default="16,32,64,128,256,512", help="sample counts N")
+    p.add_argument("--batch", default="1,128", help="environment batch sizes B")
+    p.add_argument("--horizon", type=int, default=30, help="H")
+    p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
+    p.add_argument("--mode", choices=["auto", "controller", "kernel"], default="auto",
+                   help="whole controller step, or a minimal torch MPPI step (no tensordict)")  # fmt: skip
+    p.add_argument("--reps", type=int, default=20, help="timed steps per cell")
+    p.add_argument("--warmup", type=int, default=3, help="untimed steps per cell")
+    p.add_argument("--peer-max", type=int, default=4096,
+                   help="skip the torch reference where B x N exceeds this")  # fmt: skip
+    p.add_argument("--no-peer", action="store_true", help="skip the torch reference")
+    p.add_argument("--out", help="write the results as JSON here")
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def _median_step(step, reps: int, warmup: int, device: torch.device) -> float:
+    for _ in range(warmup):
+        step()
+    _sync(device)
+    times = []
+    for _ in range(reps):
+        start = time.perf_counter()
+        step()
+        _sync(device)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def _problem(b: int, device):
+    """Start states (B, 22) at the ready pose and goals (B, 3) ahead of it."""
+    from l2o.robots.panda import load_panda
+
+    robot = load_panda()
+    g = torch.Generator().manual_seed(0)
+    state = torch.zeros(b, 22)
+    state[:, :7] = torch.as_tensor(robot.ready, dtype=torch.float32)
+    goal = torch.tensor([0.45, 0.1, 0.45]) + 0.1 * torch.randn(b, 3, generator=g)
+    return state.to(device), goal.to(device)
+
+
+def time_controller(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+    from l2o.api import build_controller
+
+    config = {
+        "task": {"name": "franka_reacher"},
+        "dynamics": {"name": backend},
+        "controller": {"num_samples": n, "horizon": h},
+        "device": str(device),
+    }
+    controller = build_controller(config)
+    td = controller.reset(batch_size=b)
+    state, goal = _problem(b, "cpu")
+    td.set("state", state)
+    td.set("goal", goal)
+    td.set("goal_quat", torch.tensor([[0.0, 1.0, 0.0, 0.0]]).expand(b, 4).clone())
+    td = td.to(device)
+
+    def step():
+        controller(td)
+
+    with torch.no_grad():
+        return _median_step(step, reps, warmup, device)
+
+
+def time_kernel(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+    from l2o.costs.franka import default_reacher_cost
+    from l2o.dynamics.franka import FrankaDynamics, FrankaTorchDynamics
+
+    model = FrankaDynamics() if backend == "franka" else FrankaTorchDynamics()
+    cost = default_reacher_cost()
+    state, goal = _problem(b, device)
+    context = {"goal": goal}
+    g = torch.Generator().manual_seed(0)
+    eps = torch.randn(n, h, 7, generator=g).to(device)
+    mean = torch.zeros(b, h, 7, device=device)
+    std, temperature = 1.0, 1.0
+    low, high = model.action_low.to(device), model.action_high.to(device)
+
+    def step():
+        nonlocal mean
+        controls = torch.maximum(torch.minimum(mean[:, None] + std * eps, high), low)
+        costs = model.rollout_cost(state, controls, cost, context)  # (B, N)
+        w = torch.softmax(-costs / temperature, dim=-1)
+        new = (w[:, :, None, None] * controls).sum(1)
+        mean = torch.cat([new[:, 1:], torch.zeros_like(new[:, :1])], 1)
+
+    with torch.no_grad():
+        return _median_step(step, reps, warmup, device)
+
+
+def _machine(device: torch.device) -> str:
+    if device.type == "cuda":
+        return f"{torch.cuda.get_device_name(device)}, {platform.processor() or platform.machine()}"
+    import os
+
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs"
+
+
+def run(args) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    device = torch.device(args.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        logger.error("no CUDA device")
+        return 1
+    mode = args.mode
+    if mode == "auto":
+        try:
+            import tensordict  # noqa: F401
+
+            mode = "controller"
+        except ImportError:
+            mode = "kernel"
+    timer = time_controller if mode == "controller" else time_kernel
+    samples = [int(v) for v in str(args.samples).split(",")]
+    batches = [int(v) for v in str(args.batch).split(",")]
+    h = args.horizon
+    rows = []
+    header = (
+        f"{'B':>5} {'N':>5} {'warp ms':>9} {'torch ms':>10} {'speed-up':>8} {'warp Gstate/s':>14}"
+    )
+    logger.info("Franka MPC step, H=%d, %s mode, device %s (%s)", h, mode, device, _machine(device))
+    logger.info(header)
+    for b in batches:
+        for n in samples:
+            reps = max(3, args.reps if b * n <= 8192 else args.reps // 4)
+            warp_s = timer("franka", n, b, h, device, reps, args.warmup)
+            torch_s = None
+            if not args.no_peer and b * n <= args.peer_max:
+                torch_s = timer("franka_torch", n, b, h, device, max(3, reps // 5), 1)
+            row = {
+                "B": b,
+                "N": n,
+                "H": h,
+                "warp_ms": 1e3 * warp_s,
+                "torch_ms": None if torch_s is None else 1e3 * torch_s,
+                "speedup": None if torch_s is None else torch_s / warp_s,
+                "warp_state_steps_per_s": b * n * h / warp_s,
+            }
+            rows.append(row)
+            t = "skipped" if torch_s is None else f"{1e3 * torch_s:.2f}"
+            s = "" if torch_s is None else f"{torch_s / warp_s:.1f}x"
+            logger.info(
+                f"{b:>5} {n:>5} {1e3 * warp_s:>9.3f} {t:>10} {s:>8} "
+                f"{b * n * h / warp_s / 1e9:>14.4f}"
+            )
+    result = {
+        "benchmark": "franka",
+        "mode": mode,
+        "device": str(device),
+        "machine": _machine(device),
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "torch": torch.__version__,
+        "rows": rows,
+    }
+    try:
+        import warp
+
+        result["warp"] = warp.config.version
+    except ImportError:
+        pass
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(result, f, indent=2)
+    return 0
+
+
+def main(argv=None) -> int:
+    """``python -m l2o.bench.franka`` without the CLI (e.g. on a bare GPU machine)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
