@@ -1,17 +1,17 @@
 # Behaviour-cloning contrast to cartpole_l2o.yaml: the same expert, network and training
 # budget per fit, but expert-only data -- as many episodes as the DAgger run collects in
-# all (192 bootstrap + 6 x 48 = 480), fitted once with the same total Adam steps (7 x 600).
+# all (192 bootstrap + 10 x 32 = 512), fitted once with the same total Adam steps (11 x 600).
 # The paper reports this fails from covariate shift.  l2o train cartpole_bc
 include: cartpole.yaml
 train:
   name: bc
   learner_samples: [8, 4, 2]
   expert_samples: 8
-  bootstrap_episodes: 480
-  val_fraction: 0.05
+  bootstrap_episodes: 512
+  val_fraction: 0.047
   rollout_batch: 96
   epochs: 140
-  max_steps: 4200
+  max_steps: 6600
   batch_size: 256
   lr: 1.0e-3
-  learner: {name: learned, hidden: 512, dropout: 0.1}
+  learner: {name: learned, hidden: 512, dropout: 0.1, cost_norm: minmax}
