@@ -174,16 +174,16 @@ def generate() -> tuple[dict[str, str], list[str]]:
     for info in registry.plugins():
         if info.distribution != DISTRIBUTION:
             continue
+        fname = page_name(info.kind, info.name)
+        # From the metadata alone, so the index does not depend on what imports here.
+        index_rows.append(f"| {info.kind} | [`{info.name}`]({fname}) | `{info.value}` |")
         try:
             cls = registry.load(info.kind, info.name)
         except registry.PluginLoadError as exc:
             logger.warning("skipping %s/%s: %s", info.kind, info.name, exc)
-            broken.append(page_name(info.kind, info.name))
+            broken.append(fname)
             continue
-        fname = page_name(info.kind, info.name)
         pages[fname] = component_page(info, cls)
-        summary = _docstring(cls).split("\n\n")[0]
-        index_rows.append(f"| {info.kind} | [`{info.name}`]({fname}) | {_cell(summary)} |")
     settings_rows = []
     for stem, title, target, key in SETTINGS:
         try:
@@ -203,7 +203,7 @@ def generate() -> tuple[dict[str, str], list[str]]:
             "## Settings\n",
             "\n".join(settings_rows) + "\n",
             "## Components\n",
-            "| kind | name | summary |\n|---|---|---|\n" + "\n".join(index_rows) + "\n",
+            "| kind | name | class |\n|---|---|---|\n" + "\n".join(index_rows) + "\n",
         ]
     )
     return pages, broken
