@@ -135,6 +135,10 @@ class DAggerConfig(ImitationConfig):
     """p in the mixing schedule beta_k = p^k (paper: 0.8)."""
     mixing: Literal["step", "episode"] = "step"
     """Draw the expert-or-learner decision every step (Algorithm 2) or once per episode."""
+    validation: Literal["bootstrap", "aggregate"] = "bootstrap"
+    """"bootstrap": the validation set is the held-out bootstrap episodes only, fixed (the
+    paper); "aggregate": the last ``val_fraction`` of every iteration's episodes are held
+    out too, so model selection also sees the states the learner visits."""
 
     def __post_init__(self):
         super().__post_init__()
@@ -636,14 +640,22 @@ class DAggerTrainer(Trainer):
             else:
                 expert_share, rollout_success = 1.0, None
             data = buffer_rows(boot_train, boot_train_rows)
+            val_k = val
             if len(buffer):
-                data = torch.cat([data, buffer_rows(buffer, len(buffer))], 0)
+                dagger_rows = buffer_rows(buffer, len(buffer))
+                if getattr(cfg, "validation", "bootstrap") == "aggregate":
+                    # Whole episodes: the last ones of every iteration are held out.
+                    r = cfg.rollouts
+                    held = dagger_rows.get("episode") >= r - max(1, round(r * cfg.val_fraction))
+                    val_k = torch.cat([val, dagger_rows[held]], 0)
+                    dagger_rows = dagger_rows[~held]
+                data = torch.cat([data, dagger_rows], 0)
             gen = torch.Generator().manual_seed(_seed(cfg.seed, m, k, 3))
             record = self.train_network(
                 learner,
                 optimizer,
                 data,
-                val,
+                val_k,
                 cols,
                 gen,
                 desc=f"M={m} it {k}/{total_iterations - 1} train",
