@@ -298,3 +298,24 @@ def test_shift_horizon_one_and_errors(plan):
         shift(plan, "wrap")  # type: ignore[arg-type]
     # The input is left untouched.
     torch.testing.assert_close(plan[1, 2], torch.tensor([120.0, 121.0, 122.0]))
+
+
+def test_an_env_without_finite_costs_keeps_its_recurrent_state():
+    from tensordict import TensorDict
+
+    from l2o.updates.base import UpdateRule
+
+    class Counter(UpdateRule):
+        """Counts its calls in its state; moves the mean by one."""
+
+        def _update(self, mean, cov, costs, samples, state):
+            return mean + 1, cov, state.apply(lambda c: c + 1)
+
+    rule = Counter(None, num_samples=3, horizon=2, action_dim=1)
+    mean, cov = torch.zeros(2, 2, 1), torch.ones(2, 2, 1)
+    costs = torch.tensor([[float("nan")] * 3, [1.0, 2.0, 3.0]])
+    state = TensorDict({"count": torch.zeros(2, 4)}, batch_size=[2])
+    out = rule.update(mean, cov, costs, torch.zeros(2, 3, 2, 1), state)
+    assert out.all_nonfinite.tolist() == [True, False]
+    assert out.state["count"][0].eq(0).all() and out.state["count"][1].eq(1).all()
+    assert out.mean[0].eq(0).all() and out.mean[1].eq(1).all()

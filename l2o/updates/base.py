@@ -109,6 +109,15 @@ class UpdateRule(Component, TensorDictModuleBase):
         keep = ~any_finite[:, None, None]
         new_mean = torch.where(keep | ~torch.isfinite(new_mean), mean, new_mean)
         new_cov = torch.where(keep | ~torch.isfinite(new_cov), cov, new_cov)
+        if state is not None and new_state is not None:
+            # An environment that kept its distribution keeps its recurrent state too
+            # (e.g. momentum must not absorb a gradient computed from placeholder costs).
+            new_state = new_state.apply(
+                lambda new, old: torch.where(
+                    any_finite.reshape(-1, *([1] * (new.dim() - 1))), new, old
+                ),
+                state,
+            )
         return UpdateResult(new_mean, new_cov, ~any_finite, new_state)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
