@@ -1,0 +1,386 @@
+"""Franka Obstacles (the paper's third task), version ``franka_obstacles-v0`` (uncalibrated).
+
+The Franka Reacher (:mod:`l2o.tasks.franka_reacher`: plant, model, start pose, goal
+distribution, cost terms) plus spherical obstacles, 600 steps.
+
+* Scenario of episode k of seed s, all drawn from that episode's own generator
+  (:func:`l2o.envs.model_env.episode_generator`): first the goal (the reacher's
+  distribution), then ``count`` = 2 spheres, each independently:
+
+  - centre = e0 + t (g - e0) + u, with e0 the start's end effector, g the goal,
+    t ~ U(``along_low``, ``along_high``) = U(0.2, 0.8) and u ~ U(-``offset``, ``offset``)^3,
+    ``offset`` = 0.15 m (so obstacles tend to lie across the straight path);
+  - radius ~ U(``radius_low``, ``radius_high``) = U(0.05, 0.12) m;
+  - redrawn (same generator) unless the robot's start pose clears it by
+    ``start_clearance`` = 0.05 m (FCL, capsules), the goal lies ``goal_clearance`` = 0.05 m
+    outside it, and its lowest point is above the floor (z > 0).
+
+* Success: the reacher's (end effector within 0.02 m of the goal at the last step) and no
+  collision at any recorded state of the episode, judged by FCL on the MJCF's capsules
+  (:class:`l2o.geometry.fcl_check.FclChecker`). The MuJoCo plant does not contain the
+  obstacles (the arm would pass through them); a collision fails the episode.
+* Controller's cost: the reacher's terms plus :class:`l2o.costs.collision.SphereCollisionCost`
+  (the robot's sphere set against the packed world in the observation: keys
+  ``obstacle_int``, ``obstacle_float``, ``obstacle_grid``). The Franka rollout kernel does
+  not fuse the collision term yet, so rollouts take the generic path (states, then torch
+  and Warp costs).
+* Seeds: test 1200, validation 2200, training 3200 (+ iteration); the held-out
+  generalisation set (three obstacles, never for training or tuning): seed 1300,
+  :meth:`FrankaObstaclesTask.make_generalization_env`.
+* Infeasibility: :func:`infeasible_fraction` (a lower bound, see there).
+
+The cost weights and controller defaults are not calibrated against the paper's MPPI
+column yet; the version says so (v0).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Unbounded
+
+from l2o.config import ConfigError
+from l2o.costs.base import Cost, WeightedSum
+from l2o.costs.collision import SphereCollisionConfig, SphereCollisionCost
+from l2o.costs.franka import (
+    FrankaGoalConfig,
+    FrankaJointLimitConfig,
+    FrankaSmoothnessConfig,
+    FrankaStopConfig,
+    FrankaVelocityLimitConfig,
+)
+from l2o.dynamics.franka import FrankaConfig
+from l2o.envs.franka_mujoco import FrankaMujocoEnv
+from l2o.envs.model_env import episode_generator
+from l2o.geometry.fcl_check import FclChecker
+from l2o.geometry.world import (
+    NUM_FLOAT,
+    NUM_INT,
+    Sphere,
+    World,
+    _pack_one,
+)
+from l2o.tasks.base import Seeds
+from l2o.tasks.franka_reacher import FrankaReacherTask
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "ObstacleConfig",
+    "FrankaObstaclesConfig",
+    "FrankaObstaclesTask",
+    "FrankaObstaclesEnv",
+    "infeasible_fraction",
+]
+
+
+@dataclass
+class ObstacleConfig:
+    """The obstacle distribution of :class:`FrankaObstaclesTask` (see the module docstring)."""
+
+    count: int = 2
+    """Spheres per scenario (the generalisation set uses ``generalization_count``)."""
+    along_low: float = 0.2
+    """Smallest fraction t of the way from the start's end effector to the goal."""
+    along_high: float = 0.8
+    """Largest such fraction."""
+    offset: float = 0.15
+    """Half-width of the uniform cube of offsets added to that point, m."""
+    radius_low: float = 0.05
+    """Smallest radius, m."""
+    radius_high: float = 0.12
+    """Largest radius, m."""
+    start_clearance: float = 0.05
+    """The start pose's capsules clear every sphere by at least this, m (FCL)."""
+    goal_clearance: float = 0.05
+    """The goal lies at least this far outside every sphere, m."""
+    max_draws: int = 1000
+    """Redraws per sphere before the scenario is declared impossible (an error)."""
+
+    def __post_init__(self):
+        if self.count < 0:
+            raise ConfigError(f"count must be >= 0, got {self.count}")
+        if not 0 <= self.along_low <= self.along_high <= 1:
+            raise ConfigError("need 0 <= along_low <= along_high <= 1")
+        if not 0 < self.radius_low <= self.radius_high:
+            raise ConfigError("need 0 < radius_low <= radius_high")
+        if self.offset < 0:
+            raise ConfigError(f"offset must be >= 0, got {self.offset}")
+
+
+@dataclass
+class FrankaObstaclesConfig:
+    """Parameters of the Franka Obstacles task. Changing any of them leaves the frozen task.
+
+    The reacher's fields, restated (so the task's definition is its own, and each field
+    keeps its docstring here), plus the obstacles, the collision cost and the episode length.
+    """
+
+    dynamics: FrankaConfig = field(default_factory=FrankaConfig)
+    """The controller's kinematic model."""
+    goal: FrankaGoalConfig = field(default_factory=FrankaGoalConfig)
+    """Goal-reaching cost weights."""
+    joint_limits: FrankaJointLimitConfig = field(default_factory=FrankaJointLimitConfig)
+    """Joint position limit cost."""
+    velocity_limits: FrankaVelocityLimitConfig = field(default_factory=FrankaVelocityLimitConfig)
+    """Joint velocity limit cost."""
+    stop: FrankaStopConfig = field(default_factory=FrankaStopConfig)
+    """Stop cost (able to brake by the horizon's end)."""
+    smoothness: FrankaSmoothnessConfig = field(default_factory=FrankaSmoothnessConfig)
+    """Acceleration smoothness cost."""
+    collision: SphereCollisionConfig = field(default_factory=SphereCollisionConfig)
+    """The controller's collision cost (robot spheres vs the world)."""
+    obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
+    """The obstacle distribution."""
+    generalization_count: int = 3
+    """Spheres per scenario of the held-out generalisation set."""
+    episode_length: int = 600
+    """T, control steps per episode (0.02 s each)."""
+    control_dt: float = 0.02
+    """Plant control period, s."""
+    goal_spread: list[float] = field(default_factory=lambda: [1.2, 0.6, 1.2, 0.6, 1.2, 0.6, 1.2])
+    """Half-widths of the uniform joint offsets from the start that define goals, rad."""
+    limit_margin: float = 0.1
+    """Goal configurations stay this far inside the joint limits, rad."""
+    min_height: float = 0.15
+    """Goals lie at least this high above the floor, m."""
+    min_radius: float = 0.3
+    """Goals lie at least this far from the base's vertical axis, m."""
+    min_travel: float = 0.1
+    """Goals lie at least this far from the start's end-effector position, m."""
+    success_distance: float = 0.02
+    """Success: end effector within this distance of the goal at the last step (and no
+    collision on the way), m."""
+
+
+class FrankaObstaclesEnv(FrankaMujocoEnv):
+    """The reacher's MuJoCo plant whose observation also carries each env's packed world.
+
+    Args:
+        scenario_sampler: ``f(generator) -> (goal (3,), goal_quat (4,), World)``.
+        num_obstacles: M, the packed worlds' obstacle slots (spheres only: grid size 1).
+        (others as :class:`~l2o.envs.franka_mujoco.FrankaMujocoEnv`)
+
+    Extra observation keys (batch B): ``obstacle_int`` (B, M, NUM_INT) int32,
+    ``obstacle_float`` (B, M, NUM_FLOAT), ``obstacle_grid`` (B, 1) (see
+    :func:`l2o.geometry.world.pack_worlds`).
+    """
+
+    def __init__(self, num_envs: int, scenario_sampler, num_obstacles: int, *args, **kwargs):
+        self._scenario_sampler = scenario_sampler
+        self._pending: World | None = None
+        self.num_obstacles = int(num_obstacles)
+        super().__init__(num_envs, self._goal_and_world, *args, **kwargs)
+        b, m = (num_envs,), self.num_obstacles
+        spec = self.observation_spec
+        spec["obstacle_int"] = Unbounded(
+            shape=(*b, m, NUM_INT), dtype=torch.int32, device=self.device
+        )
+        spec["obstacle_float"] = Unbounded(
+            shape=(*b, m, NUM_FLOAT), dtype=torch.float32, device=self.device
+        )
+        spec["obstacle_grid"] = Unbounded(shape=(*b, 1), dtype=torch.float32, device=self.device)
+        self._oint = np.zeros((num_envs, m, NUM_INT), dtype=np.int32)
+        self._ofl = np.zeros((num_envs, m, NUM_FLOAT), dtype=np.float32)
+        self.worlds: list[World] = [World()] * num_envs
+
+    def _goal_and_world(self, generator: torch.Generator):
+        goal, goal_quat, world = self._scenario_sampler(generator)
+        self._pending = world
+        return goal, goal_quat
+
+    def _start_episode(self, i: int) -> None:
+        super()._start_episode(i)
+        world = self._pending
+        if any(not isinstance(o, Sphere) for o in world.obstacles):
+            raise ValueError("FrankaObstaclesEnv packs spheres only (mesh grids need room)")
+        self.worlds[i] = world
+        self._oint[i], self._ofl[i], _ = _pack_one(world, self.num_obstacles)
+
+    def _observation(self):
+        out = super()._observation()
+        out.set("obstacle_int", torch.as_tensor(self._oint.copy(), device=self.device))
+        out.set("obstacle_float", torch.as_tensor(self._ofl.copy(), device=self.device))
+        out.set("obstacle_grid", torch.zeros(self.batch_size[0], 1, device=self.device))
+        return out
+
+
+class FrankaObstaclesTask(FrankaReacherTask):
+    """Reach a random goal with the Panda's end effector without touching two spheres."""
+
+    Config = FrankaObstaclesConfig
+    name = "franka_obstacles"
+    version = "franka_obstacles-v0"
+    context_keys = ("goal", "goal_quat", "obstacle_int", "obstacle_float", "obstacle_grid")
+    #: The held-out three-obstacle generalisation seed (never for training or tuning).
+    generalization_seed = 1300
+
+    def __init__(self, config: FrankaObstaclesConfig | None = None):
+        super().__init__(config or FrankaObstaclesConfig())
+        self._last_count: int = self.config.obstacles.count
+        self._start_checker = None
+
+    @property
+    def seeds(self) -> Seeds:
+        return Seeds(test=1200, validation=2200, train=3200)
+
+    def make_cost(self, specs=None) -> Cost:
+        reacher = super().make_cost(specs)
+        terms = [*reacher.terms, SphereCollisionCost(self.config.collision)]
+        return WeightedSum(terms, [*reacher.weights, 1.0])
+
+    # -- scenarios ----------------------------------------------------------------------------
+    def _start_clearance(self, sphere: Sphere) -> float:
+        checker = FclChecker(World((sphere,)), self.robot)
+        return checker.check(self.robot.ready).distance
+
+    def sample_scenario(
+        self, generator: torch.Generator, count: int | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, World]:
+        """One episode's goal (3,), goal orientation (4,) and world of ``count`` spheres
+        (default: the config's), drawn in that order from ``generator``."""
+        c = self.config.obstacles
+        n = c.count if count is None else count
+        goal, goal_quat = self.sample_goal(generator)
+        start_ee = self._fk64(self.start)[0]
+        g = goal.double()
+        spheres = []
+        for _ in range(n):
+            for _ in range(c.max_draws):
+                u = torch.rand(5, generator=generator, dtype=torch.float64)
+                t = c.along_low + (c.along_high - c.along_low) * u[0]
+                center = start_ee + t * (g - start_ee) + c.offset * (2 * u[1:4] - 1)
+                radius = float(c.radius_low + (c.radius_high - c.radius_low) * u[4])
+                if (center - g).norm() < radius + c.goal_clearance or center[2] <= radius:
+                    continue
+                sphere = Sphere(tuple(center.tolist()), radius)
+                if self._start_clearance(sphere) >= c.start_clearance:
+                    spheres.append(sphere)
+                    break
+            else:
+                raise RuntimeError(f"no admissible obstacle in {c.max_draws} draws")
+        return goal, goal_quat, World(tuple(spheres))
+
+    def scenarios(self, seed: int, count: int, obstacles: int | None = None) -> list:
+        """Scenarios (goal, goal_quat, world) of episodes 0..count-1 of ``seed``."""
+        return [self.sample_scenario(episode_generator(seed, k), obstacles) for k in range(count)]
+
+    def make_env(self, num_envs: int, seed: int, device="cpu", obstacles: int | None = None):
+        n = self.config.obstacles.count if obstacles is None else obstacles
+        self._last_env_seed, self._last_count = seed, n
+        dyn = self.config.dynamics
+        bound = torch.as_tensor(dyn.max_acceleration, dtype=torch.float64).expand(7)
+        return FrankaObstaclesEnv(
+            num_envs,
+            lambda gen: self.sample_scenario(gen, n),
+            max(n, 1),
+            self.start,
+            self.episode_length,
+            bound,
+            control_dt=self.config.control_dt,
+            seed=seed,
+            model=dyn.model or None,
+            device=device,
+        )
+
+    def make_generalization_env(self, num_envs: int, device="cpu"):
+        """The held-out set: ``generalization_count`` (3) spheres, seed 1300."""
+        return self.make_env(
+            num_envs, self.generalization_seed, device, self.config.generalization_count
+        )
+
+    # -- judging ------------------------------------------------------------------------------
+    def _worlds_of(self, episode: TensorDictBase) -> list[World]:
+        record = episode.get("record", None)
+        if record is not None and "obstacle_float" in record.keys():
+            ints, floats = record.get("obstacle_int")[:, 0], record.get("obstacle_float")[:, 0]
+            worlds = []
+            for oi, of in zip(ints.cpu().numpy(), floats.cpu().double().numpy()):
+                worlds.append(
+                    World(
+                        tuple(
+                            Sphere(tuple(f[:3].tolist()), float(f[12]))
+                            for i, f in zip(oi, of)
+                            if i[0] != 0
+                        )
+                    )
+                )
+            return worlds
+        if self._last_env_seed is None:
+            raise KeyError("the record has no obstacles and no env was made by this task")
+        b = episode.batch_size[0]
+        return [w for *_, w in self.scenarios(self._last_env_seed, b, self._last_count)]
+
+    def collided(self, episode: TensorDictBase) -> torch.Tensor:
+        """(B,) bool: some recorded state of the episode collides (FCL, capsules)."""
+        q = episode.get("state")[..., :7].double().cpu().numpy()
+        worlds = self._worlds_of(episode)
+        out = [FclChecker(w, self.robot).path_collides(q[b]) for b, w in enumerate(worlds)]
+        return torch.as_tensor(out, dtype=torch.bool)
+
+    def success(self, episode: TensorDictBase) -> torch.Tensor:
+        reached = self.final_distance(episode) < self.config.success_distance
+        return reached & ~self.collided(episode)
+
+    def metrics(self, episode: TensorDictBase) -> dict[str, torch.Tensor]:
+        """The reacher's metrics plus ``collided`` (B,) (1.0 where FCL found a collision)."""
+        out = super().metrics(episode)
+        out["collided"] = self.collided(episode).double()
+        return out
+
+
+# -- infeasibility ---------------------------------------------------------------------------------
+def _ik(task: FrankaReacherTask, goal: torch.Tensor, q0: torch.Tensor, iters: int = 60):
+    """Damped least squares IK of the end-effector position from starts q0 (R, 7), float64,
+    clipped to the joint limits; returns (R, 7) and the final position errors (R,)."""
+    lo = torch.as_tensor(task.robot.q_min)
+    hi = torch.as_tensor(task.robot.q_max)
+    q = q0.clone()
+    eps = 1e-6
+    eye = torch.eye(7, dtype=torch.float64)
+    for _ in range(iters):
+        pos = task._fk64(q)[0]
+        err = goal - pos  # (R, 3)
+        # forward differences: 7 extra FK calls, batched over the restarts
+        jac = torch.stack([(task._fk64(q + eps * eye[j])[0] - pos) / eps for j in range(7)], -1)
+        jjt = jac @ jac.transpose(-1, -2) + 1e-4 * torch.eye(3, dtype=torch.float64)
+        dq = (jac.transpose(-1, -2) @ torch.linalg.solve(jjt, err[..., None]))[..., 0]
+        q = torch.minimum(torch.maximum(q + dq, lo), hi)
+    return q, (goal - task._fk64(q)[0]).norm(dim=-1)
+
+
+def infeasible_fraction(
+    task: FrankaObstaclesTask,
+    seed: int,
+    count: int = 30,
+    obstacles: int | None = None,
+    restarts: int = 64,
+) -> tuple[float, list[bool]]:
+    """Fraction of the ``count`` scenarios of ``seed`` whose goal no collision-free
+    configuration reaches, and the per-scenario flags.
+
+    For each scenario, IK (:func:`_ik`, damped least squares) from ``restarts`` random
+    configurations within the limits plus the start; a scenario is feasible if some solution
+    reaches the goal within the task's success distance and FCL finds it collision-free.
+    This is a lower bound on the true infeasible fraction: a collision-free goal pose may
+    still be unreachable along a collision-free path, and IK may miss rare solutions.
+    """
+    robot = task.robot
+    flags = []
+    for k in range(count):
+        gen = episode_generator(seed, k)
+        goal, _, world = task.sample_scenario(gen, obstacles)
+        ik_gen = torch.Generator().manual_seed(int(seed) * 100003 + k)
+        lo, hi = torch.as_tensor(robot.q_min), torch.as_tensor(robot.q_max)
+        q0 = lo + (hi - lo) * torch.rand(restarts, 7, generator=ik_gen, dtype=torch.float64)
+        q0 = torch.cat([task.start[None], q0])
+        q, err = _ik(task, goal.double(), q0)
+        ok = (err < task.config.success_distance).numpy()
+        checker = FclChecker(world, robot)
+        feasible = any(not checker.check(qi).collide for qi in q.numpy()[ok])
+        flags.append(not feasible)
+    return float(np.mean(flags)) if flags else 0.0, flags

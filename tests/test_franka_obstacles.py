@@ -1,0 +1,153 @@
+"""The Franka Obstacles task: scenario distribution and seeds, the plant's packed worlds,
+success judged by FCL, the generalisation set and the infeasibility helper."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("mujoco")
+pytest.importorskip("warp")
+pytest.importorskip("fcl")
+from tensordict import TensorDict  # noqa: E402
+
+from l2o.envs.model_env import episode_generator  # noqa: E402
+from l2o.geometry.fcl_check import FclChecker  # noqa: E402
+from l2o.registry import load  # noqa: E402
+from l2o.tasks.franka_obstacles import FrankaObstaclesTask, infeasible_fraction  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def task():
+    out = load("tasks", "franka_obstacles")()
+    assert isinstance(out, FrankaObstaclesTask)
+    return out
+
+
+def test_scenarios_follow_the_documented_distribution(task):
+    c = task.config.obstacles
+    start_ee = task._fk64(task.start)[0].numpy()
+    scen = task.scenarios(task.seeds.validation, 60)
+    radii, offsets = [], []
+    for goal, _, world in scen:
+        assert len(world) == c.count
+        g = goal.double().numpy()
+        checker = FclChecker(world, task.robot)
+        assert checker.check(task.robot.ready).distance >= c.start_clearance
+        for s in world.obstacles:
+            center = np.asarray(s.center)
+            radii.append(s.radius)
+            assert np.linalg.norm(center - g) >= s.radius + c.goal_clearance
+            assert center[2] > s.radius  # above the floor
+            # centre = e0 + t (g - e0) + u, |u|_inf <= offset, t in [along_low, along_high]:
+            # some admissible t leaves an offset within the cube
+            ts = np.linspace(c.along_low, c.along_high, 201)
+            best = np.abs(center - (start_ee + ts[:, None] * (g - start_ee))).max(-1).min()
+            offsets.append(best)
+    radii = np.array(radii)
+    assert radii.min() >= c.radius_low and radii.max() <= c.radius_high
+    assert radii.std() > 0.01  # spread over the range
+    assert max(offsets) <= c.offset + 1e-3  # the t grid's resolution
+
+
+def test_scenarios_are_seeded_and_independent_of_batching(task):
+    a = task.sample_scenario(episode_generator(7, 3))
+    b = task.sample_scenario(episode_generator(7, 3))
+    other = task.sample_scenario(episode_generator(7, 4))
+    assert a[2] == b[2] and torch.equal(a[0], b[0])
+    assert a[2] != other[2]
+    alone = task.make_env(1, seed=7).reset()
+    batch = task.make_env(3, seed=7).reset()
+    torch.testing.assert_close(batch["obstacle_float"][0], alone["obstacle_float"][0])
+    torch.testing.assert_close(batch["goal"][0], alone["goal"][0])
+    # the plant's goal and obstacles are those of the task's scenario
+    goal, _, world = task.scenarios(7, 1)[0]
+    torch.testing.assert_close(alone["goal"][0], goal.float())
+    centers = alone["obstacle_float"][0, :, :3].double()
+    torch.testing.assert_close(
+        centers,
+        torch.tensor([o.center for o in world.obstacles], dtype=torch.float64),
+        atol=1e-6,
+        rtol=0,
+    )
+
+
+def test_generalization_set_has_three_obstacles_and_its_own_seed(task):
+    assert task.generalization_seed not in vars(task.seeds).values()
+    td = task.make_generalization_env(2).reset()
+    assert td["obstacle_int"].shape[:2] == (2, 3)
+    assert (td["obstacle_int"][..., 0] == 1).all()  # three real spheres
+
+
+def test_cost_sees_the_obstacles(task):
+    env = task.make_env(2, seed=11)
+    td = env.reset()
+    cost = task.make_cost()
+    goal, _, world = task.scenarios(11, 1)[0]
+    # put the arm's states at the start: the cost rises when a sphere is moved onto the hand
+    states = td["state"][:, None, None].expand(2, 1, 3, -1).clone()
+    ctx = td.select(*task.context_keys)
+    base = cost.running(states, torch.zeros(2, 1, 3, 7), ctx)
+    moved = ctx.clone()
+    hand = task._fk64(task.start)[0].float()
+    moved["obstacle_float"][:, 0, :3] = hand
+    hit = cost.running(states, torch.zeros(2, 1, 3, 7), moved)
+    assert (hit > base + 100).all()
+
+
+def _episode(task, q: torch.Tensor) -> TensorDict:
+    b, t = q.shape[:2]
+    state = torch.cat([q, torch.zeros(b, t, 15, dtype=q.dtype)], -1)
+    return TensorDict({"state": state, "action": torch.zeros(b, t - 1, 7)}, batch_size=[b])
+
+
+def test_success_needs_the_goal_and_no_collision(task):
+    task.make_env(2, seed=5)  # the task judges episodes of its last env's seed
+    scen = task.scenarios(5, 2)
+    goal_q = []
+    for goal, _, world in scen:
+        # a collision-free configuration at the goal by IK (the infeasibility helper's)
+        from l2o.tasks.franka_obstacles import _ik
+
+        gen = torch.Generator().manual_seed(0)
+        noise = torch.randn(15, 7, generator=gen, dtype=torch.float64)
+        q0 = torch.cat([task.start[None], task.start[None] + 0.3 * noise])
+        q, err = _ik(task, goal.double(), q0)
+        checker = FclChecker(world, task.robot)
+        good = [qi for qi, e in zip(q, err) if e < 0.005 and not checker.check(qi.numpy()).collide]
+        assert good, "the test needs a reachable, collision-free goal"
+        goal_q.append(good[0])
+    goal_q = torch.stack(goal_q)
+    start = task.start.expand(2, 7)
+    # a path that jumps from start to goal (no intermediate state can collide)
+    q = torch.stack([start, goal_q, goal_q], 1)
+    ep = _episode(task, q)
+    assert task.success(ep).all()
+    # the same path through the first obstacle's centre fails episode 0 only
+    center = torch.as_tensor(scen[0][2].obstacles[0].center, dtype=torch.float64)
+    through = _ik(task, center, task.start[None] + torch.zeros(1, 7))[0][0]
+    assert FclChecker(scen[0][2], task.robot).check(through.numpy()).collide
+    q_bad = q.clone()
+    q_bad[0, 1] = through
+    ok = task.success(_episode(task, q_bad))
+    assert ok.tolist() == [False, True]
+    assert task.metrics(_episode(task, q_bad))["collided"].tolist() == [1.0, 0.0]
+    # not reaching the goal fails too
+    far = torch.stack([start, start, start], 1)
+    assert not task.success(_episode(task, far)).any()
+
+
+def test_infeasible_fraction_flags_a_goal_inside_an_obstacle(task, monkeypatch):
+    frac, flags = infeasible_fraction(task, task.seeds.test, count=2, restarts=8)
+    assert 0.0 <= frac <= 1.0 and len(flags) == 2
+    # a scenario whose goal is swallowed by a sphere is infeasible
+    from l2o.geometry.world import Sphere, World
+
+    def swallowed(gen, count=None):
+        goal, quat, _ = FrankaObstaclesTask.sample_scenario(task, gen, count)
+        return goal, quat, World((Sphere(tuple(goal.double().tolist()), 0.1),))
+
+    monkeypatch.setattr(task, "sample_scenario", swallowed)
+    frac, flags = infeasible_fraction(task, task.seeds.test, count=1, restarts=8)
+    assert flags == [True] and frac == 1.0
