@@ -204,7 +204,9 @@ class FrankaStopConfig:
     """Weights of :class:`FrankaStopCost`."""
 
     weight: float = 10.0
-    """Per step, times the summed speed (rad/s) above what braking can remove in time."""
+    """Per step, times the summed squared speed ((rad/s)^2) above what braking can remove
+    in time (squared: a linear hinge is V-shaped at the horizon's end, where the allowed
+    speed is 0, and then every small perturbation of a plan at rest costs more)."""
     deceleration: float = 2.5
     """Braking deceleration assumed, rad/s^2: the speed allowed at step h is this times
     the time left to the horizon's end (so the plan can stop by then)."""
@@ -214,7 +216,7 @@ class FrankaStopConfig:
 
 
 class FrankaStopCost(FrankaCostTerm):
-    """sum_j relu(|dq_j| - deceleration (t_end - t_h))."""
+    """sum_j relu(|dq_j| - deceleration (t_end - t_h))^2."""
 
     Config = FrankaStopConfig
     weight_slots = {"weight": slots.W_STOP}
@@ -225,7 +227,7 @@ class FrankaStopCost(FrankaCostTerm):
         t = states[..., 21]
         t_left = t[..., -1:] - t
         excess = torch.relu(dq.abs() - self.config.deceleration * t_left[..., None])
-        return self.config.weight * excess.sum(-1)
+        return self.config.weight * excess.pow(2).sum(-1)
 
 
 # -- smoothness -----------------------------------------------------------------------------

@@ -17,7 +17,8 @@ Conventions (shared with :mod:`l2o.robots.panda` and the torch reference):
   - orientation: W_ROT (1 - <q_ee, q_g>^2) (+ W_ROT_TERMINAL at h = H - 1)
   - joint limits: W_QLIM sum_j relu(q_j - (q_max_j - m)) + relu((q_min_j + m) - q_j)
   - velocity limits: W_VLIM sum_j relu(|dq_j| - s v_max_j)
-  - stop: W_STOP sum_j relu(|dq_j| - a_stop (t_end - t_h))  (able to brake by the horizon end)
+  - stop: W_STOP sum_j relu(|dq_j| - a_stop (t_end - t_h))^2  (able to brake by the horizon
+    end; squared, so that it is smooth where the allowed speed reaches 0 at the end)
   - smoothness: W_SMOOTH |ddq_h - ddq_{h-1}|^2 (h >= 1) + W_EFFORT |ddq_h|^2.
 
 Warp quaternions are (x, y, z, w); goal quaternions come in (w, x, y, z) like MuJoCo's.
@@ -185,7 +186,8 @@ def rollout_kernel(
                 c += w_qlim * (hinge(p - qhi[j]) + hinge(qlo[j] - p))
                 av = wp.abs(v)
                 c += w_vlim * hinge(av - vmax[j])
-                c += w_stop * hinge(av - a_stop * t_left)
+                over = hinge(av - a_stop * t_left)
+                c += w_stop * over * over
                 c += w_effort * a * a
                 if h > 0:
                     da = a - ddq_prev[j]
