@@ -159,13 +159,24 @@ class EpisodeCollector:
         self._iterator = iter(self._collector)
         self._next_iteration = iteration
 
-    def _shutdown(self) -> None:
+    def _shutdown(self, failed: bool = False) -> None:
         if self._collector is not None:
             try:
-                self._collector.shutdown()
+                if failed and self.config.backend == "multiprocess":
+                    # Survivors are only waiting for orders: do not wait long for them.
+                    self._collector.shutdown(timeout=2.0, raise_on_error=False)
+                else:
+                    self._collector.shutdown()
             except Exception as exc:  # a collector with a dead worker may fail to close
                 logger.debug("collector shutdown: %s", exc)
         self._collector, self._iterator = None, None
+
+    def set_spec(self, spec: UpdateEnvSpec) -> None:
+        """Collect with another environment spec from the next iteration on (workers are
+        rebuilt: e.g. a new sample set)."""
+        if spec != self.spec:
+            self.spec = spec
+            self._shutdown()
 
     def collect(self, iteration: int) -> TensorDictBase:
         """The (E, T) rollouts of iteration ``iteration`` (episodes ``iteration * E + [0, E)``)."""
@@ -183,7 +194,7 @@ class EpisodeCollector:
             except RuntimeError as exc:  # a worker died (TorchRL checks its processes)
                 attempts += 1
                 self.failures += 1
-                self._shutdown()
+                self._shutdown(failed=True)
                 if attempts > self.config.retries:
                     raise
                 logger.warning(

@@ -236,6 +236,14 @@ class PPOConfig:
     """Seeds shuffling and initial weights (episodes come from the task's seeds)."""
     collection: dict = field(default_factory=dict)
     """:class:`l2o.collection.CollectionConfig` fields (workers, backend, retries...)."""
+    sampler_steps: int = 0
+    """With ``sampler: {name: learned}``: Adam steps on the sample set's knots after each
+    iteration (:func:`l2o.samplers.learned.sample_set_loss` on the iteration's states and
+    warm starts); the next iteration collects with the new set. 0: the set stays fixed."""
+    sampler_lr: float = 0.01
+    """Adam learning rate of the knots."""
+    sampler_rows: int = 256
+    """Visited (state, warm start) rows per sample-set step."""
 
     def __post_init__(self):
         for name in ("learner_samples", "episodes", "epochs", "minibatch", "critic_hidden"):
@@ -249,6 +257,8 @@ class PPOConfig:
         if not 0.0 < self.gamma <= 1.0 or not 0.0 <= self.lmbda <= 1.0:
             raise ConfigError("train.gamma must be in (0, 1] and train.lmbda in [0, 1]")
         build(CollectionConfig, self.collection, prefix="train.collection")
+        if self.sampler_steps < 0 or self.sampler_rows < 1 or self.sampler_lr <= 0:
+            raise ConfigError("train.sampler_steps >= 0, sampler_rows >= 1, sampler_lr > 0")
 
 
 class PPOTrainer(Trainer):
@@ -273,6 +283,17 @@ class PPOTrainer(Trainer):
         self.extras, self.state_dim = probe.extras, probe.plant.dynamics.state_dim
         self.plugin = "learned"
         self.out = self.run_dir / f"M{self.m}"
+        self.sampler = None
+        if config.sampler_steps:
+            from l2o.samplers.learned import LearnedSampler
+
+            self.sampler = probe.ctrl.sampler
+            if not isinstance(self.sampler, LearnedSampler):
+                raise ConfigError(
+                    "train.sampler_steps needs sampler: {name: learned} (a learnable set); "
+                    f"the config's sampler is {experiment.sampler.get('name')!r}"
+                )
+            self.sampler_ctrl = probe.ctrl
 
     # -- construction ---------------------------------------------------------------------
     def _initial_net(self) -> UpdateNet:
@@ -377,6 +398,14 @@ class PPOTrainer(Trainer):
             critic_opt.load_state_dict(state["critic_optimizer"])
             start, history = state["iteration"] + 1, state["history"]
             logger.info("PPO M=%d: resuming after iteration %d", self.m, state["iteration"])
+        sampler_opt = None
+        if self.sampler is not None:
+            sampler_opt = torch.optim.Adam(self.sampler.parameters(), lr=cfg.sampler_lr)
+            if state is not None and state.get("sampler") is not None:
+                with torch.no_grad():
+                    self.sampler.knots.copy_(state["sampler"]["knots"])
+                sampler_opt.load_state_dict(state["sampler"]["optimizer"])
+                self._use_samples(state["sampler"]["path"])
         loss_fn = ClipPPOLoss(
             actor,
             critic,
@@ -401,8 +430,13 @@ class PPOTrainer(Trainer):
                 record = self.iteration(
                     k, collector, loss_fn, gae, policy, critic, actor_opt, critic_opt
                 )
+                if sampler_opt is not None:
+                    record.update(self.sampler_iteration(k, sampler_opt))
+                    collector.set_spec(self.env_spec)  # the next iteration uses the new set
                 history.append(record)
-                self._checkpoint(k, net, policy, critic, actor_opt, critic_opt, history)
+                self._checkpoint(
+                    k, net, policy, critic, actor_opt, critic_opt, history, sampler_opt
+                )
         finally:
             collector.close()
         final = atomic_save(
@@ -429,6 +463,7 @@ class PPOTrainer(Trainer):
         success = self.task.success(TensorDict({"state": states}, batch_size=[states.shape[0]]))
         if not bool(critic.module.fitted):
             critic.module.fit_normalizer(data.get("state").reshape(-1, self.state_dim))
+        self._last_rows = data.select("state", "mean", "cov").reshape(-1)
         data.set(("next", "reward"), data.get(("next", "reward")) * cfg.reward_scale)
         with torch.no_grad():
             gae(data)
@@ -487,7 +522,55 @@ class PPOTrainer(Trainer):
         )
         return record
 
-    def _checkpoint(self, k, net, policy, critic, actor_opt, critic_opt, history) -> None:
+    def sampler_iteration(self, k: int, opt: torch.optim.Optimizer) -> dict:
+        """Adam steps on the sample set from the iteration's visited rows; writes the set
+        to ``M{m}/samples_it{k}.pt`` and points the environment spec at it."""
+        from l2o.samplers.learned import differentiable_dynamics, sample_set_loss, save_samples
+
+        cfg = self.config
+        rows = self._last_rows
+        gen = torch.Generator().manual_seed(_seed(cfg.seed, self.m, k, 3))
+        dyn = differentiable_dynamics(self.sampler_ctrl.dynamics)
+        losses = []
+        for _ in range(cfg.sampler_steps):
+            idx = torch.randint(rows.batch_size[0], (cfg.sampler_rows,), generator=gen)
+            batch = rows[idx]
+            loss = sample_set_loss(
+                self.sampler,
+                self.sampler_ctrl,
+                batch.get("state"),
+                batch.get("mean"),
+                batch.get("cov"),
+                dynamics=dyn,
+            )
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            losses.append(float(loss.detach()))
+        self.sampler.refresh()
+        path = save_samples(self.sampler, self.out / f"samples_it{k}.pt")
+        self._use_samples(path)
+        return {"sampler_loss": losses}
+
+    def _use_samples(self, path) -> None:
+        """Collect (and evaluate) with the sample set stored at ``path``."""
+        spec = copy.deepcopy(self.env_spec)
+        spec.experiment["sampler"] = {
+            **spec.experiment["sampler"],
+            "checkpoint": str(Path(path).resolve()),
+        }
+        self.env_spec = spec
+
+    def _checkpoint(
+        self, k, net, policy, critic, actor_opt, critic_opt, history, sampler_opt=None
+    ) -> None:
+        sampler = None
+        if sampler_opt is not None:
+            sampler = {
+                "knots": self.sampler.knots.detach().clone(),
+                "optimizer": sampler_opt.state_dict(),
+                "path": self.env_spec.experiment["sampler"]["checkpoint"],
+            }
         atomic_save(
             checkpoint_payload(
                 net,
@@ -498,6 +581,7 @@ class PPOTrainer(Trainer):
                     "critic": critic.module.state_dict(),
                     "actor_optimizer": actor_opt.state_dict(),
                     "critic_optimizer": critic_opt.state_dict(),
+                    "sampler": sampler,
                     "history": history,
                     "trainer": self.label,
                     "config": to_dict(self.config),
@@ -522,7 +606,7 @@ class PPOTrainer(Trainer):
                 self.m: {
                     "config": {
                         "controller": controller,
-                        "sampler": copy.deepcopy(self.experiment.sampler),
+                        "sampler": copy.deepcopy(self.env_spec.experiment["sampler"]),
                         "update": {"name": self.plugin, "checkpoint": str(final.resolve())},
                     }
                 }

@@ -1,0 +1,145 @@
+"""Episode collection: the MPC step as an env, 1 vs 2 worker processes, Ray, dead workers."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from l2o.api import build_controller, experiment_config, make_task
+from l2o.collection import CollectionConfig, EpisodeCollector, shards
+from l2o.config import ConfigError
+from l2o.envs.update_env import UpdateEnv, spec_from_experiment
+from l2o.eval.rollout import run_episodes
+from l2o.trainers.ppo import PPOConfig, PPOTrainer
+
+#: A tiny Cartpole problem: 20-step episodes, horizon 10, M = 2 (+ mean and best).
+TINY = {
+    "task": {"name": "cartpole", "episode_length": 20},
+    "controller": {"horizon": 10, "noise_std": 5.0, "include_mean": True, "include_best": True},
+    "update": {"name": "mppi", "temperature": 0.1, "normalize_costs": "minmax"},
+}
+EPISODES = 4
+
+
+def _policy(tmp_path):
+    """A fresh (stochastic) PPO collection policy for TINY, and its network."""
+    cfg = experiment_config(TINY)
+    trainer = PPOTrainer(
+        PPOConfig(learner_samples=2, episodes=EPISODES, learner={"name": "learned", "hidden": 32}),
+        cfg,
+        tmp_path,
+    )
+    net = trainer._initial_net()
+    _, _, policy, _ = trainer.build_modules(net)
+    return trainer.env_spec, policy, net
+
+
+def _two_iterations(spec, policy, net, config):
+    """Iterations 0 and 1, with a weight change between them (workers must see it)."""
+    collector = EpisodeCollector(spec, policy, EPISODES, config)
+    try:
+        first = collector.collect(0)
+        with torch.no_grad():
+            net.mlp[-1].bias.add_(0.05)
+        second = collector.collect(1)
+        with torch.no_grad():
+            net.mlp[-1].bias.sub_(0.05)
+        return first, second, collector.failures
+    finally:
+        collector.close()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The single-process dataset, the policy and its spec."""
+    spec, policy, net = _policy(tmp_path_factory.mktemp("ref"))
+    first, second, _ = _two_iterations(spec, policy, net, CollectionConfig())
+    return spec, policy, net, (first, second)
+
+
+def _assert_same(a, b):
+    for key in ("state", "action", "costs", "action_log_prob", ("next", "reward")):
+        torch.testing.assert_close(a.get(key), b.get(key), rtol=0, atol=0, msg=str(key))
+    assert torch.equal(a.get("episode"), b.get("episode"))
+
+
+def test_shards_cover_the_iteration():
+    assert shards(5, 2) == [(0, 3), (3, 2)]
+    assert shards(4, 1) == [(0, 4)]
+    with pytest.raises(ConfigError, match="idle"):
+        shards(2, 3)
+    with pytest.raises(ConfigError, match="multiprocess or ray"):
+        CollectionConfig(workers=2, backend="local")
+
+
+def test_update_env_driven_by_its_label_is_the_controller():
+    """The env's transition is the controller's: driven by the expert label (MPPI on the
+    same candidates) it reproduces ``run_episodes`` of the MPPI controller exactly."""
+    cfg = experiment_config(TINY)
+    task = make_task(cfg)
+    ctrl = build_controller(cfg, task=task, num_samples=4)
+    episodes, _ = run_episodes(ctrl, task, 3, task.seeds.train)
+    env = UpdateEnv(spec_from_experiment(cfg, 4, seed=task.seeds.train, label=True), 3)
+    data = env.rollout(
+        task.episode_length, lambda td: td.set("action", td["expert_mean"].flatten(1))
+    )
+    torch.testing.assert_close(-data.get(("next", "reward")).sum((1, 2)), episodes["episode_cost"])
+    assert data.get("episode")[:, 0].tolist() == [0, 1, 2]
+    states = torch.cat([data.get("state")[:, :1], data.get(("next", "state"))], 1)
+    record = TensorDict({"state": states}, batch_size=[3])
+    assert torch.equal(task.success(record), task.success(episodes))
+
+
+def test_episodes_do_not_depend_on_the_batch(reference):
+    """Episode 5 (iteration 1, slot 1) is the same run alone (offset 5, one env)."""
+    spec, policy, _, (_, second) = reference
+    alone = EpisodeCollector(spec, policy, 1, CollectionConfig())
+    # Iteration 5 of a one-episode collector is episode 5; weights as in iteration 1.
+    net = policy.module.module.net
+    with torch.no_grad():
+        net.mlp[-1].bias.add_(0.05)
+    try:
+        one = alone.collect(5)
+    finally:
+        with torch.no_grad():
+            net.mlp[-1].bias.sub_(0.05)
+        alone.close()
+    torch.testing.assert_close(one.get("action")[0], second.get("action")[1])
+    torch.testing.assert_close(one.get(("next", "state"))[0], second.get(("next", "state"))[1])
+
+
+def test_two_workers_same_dataset_and_a_dead_worker_is_replaced(reference, tmp_path):
+    """Two TorchRL worker processes give the one-process dataset bit for bit, even when
+    the second worker dies mid-episode in iteration 1 (it is replaced, the iteration
+    collected again)."""
+    spec, policy, net, (first, second) = reference
+    spec = type(spec)(**{**spec.__dict__})
+    marker = tmp_path / "died"
+    spec.fault = {"episode": 7, "step": 5, "marker": str(marker)}
+    got = _two_iterations(spec, policy, net, CollectionConfig(workers=2, backend="multiprocess"))
+    assert marker.is_file(), "the fault was never injected"
+    assert got[2] == 1, "the dead worker was not noticed"
+    _assert_same(got[0], first)
+    _assert_same(got[1], second)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed")
+def test_ray_local_cluster_same_dataset_and_retried_task(reference, tmp_path):
+    """The same collection as one-task-per-shard on a local Ray cluster; a task whose
+    worker process dies is retried by Ray and the dataset is unchanged."""
+    import ray
+
+    spec, policy, net, (first, second) = reference
+    spec = type(spec)(**{**spec.__dict__})
+    marker = tmp_path / "died"
+    spec.fault = {"episode": 1, "step": 3, "marker": str(marker)}
+    try:
+        got = _two_iterations(spec, policy, net, CollectionConfig(workers=2, backend="ray"))
+    finally:
+        ray.shutdown()
+    assert marker.is_file(), "the fault was never injected"
+    _assert_same(got[0], first)
+    _assert_same(got[1], second)
