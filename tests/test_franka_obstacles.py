@@ -151,3 +151,17 @@ def test_infeasible_fraction_flags_a_goal_inside_an_obstacle(task, monkeypatch):
     monkeypatch.setattr(task, "sample_scenario", swallowed)
     frac, flags = infeasible_fraction(task, task.seeds.test, count=1, restarts=8)
     assert flags == [True] and frac == 1.0
+
+
+def test_split_rollout_cost_equals_the_generic_path(task):
+    from l2o.dynamics.franka import FrankaDynamics
+
+    td = task.make_env(2, seed=13).reset()
+    ctx = td.select(*task.context_keys)
+    cost = task.make_cost()
+    gen = torch.Generator().manual_seed(1)
+    actions = 2.0 * torch.randn(2, 8, 6, 7, generator=gen)
+    split = task.make_dynamics().rollout_cost(td["state"], actions, cost, ctx)
+    plain = FrankaDynamics(task.config.dynamics)
+    generic = plain.rollout_cost(td["state"], actions, cost, ctx)  # states, then cost.total
+    torch.testing.assert_close(split, generic, rtol=1e-5, atol=1e-3)

@@ -22,8 +22,9 @@ distribution, cost terms) plus spherical obstacles, 600 steps.
 * Controller's cost: the reacher's terms plus :class:`l2o.costs.collision.SphereCollisionCost`
   (the robot's sphere set against the packed world in the observation: keys
   ``obstacle_int``, ``obstacle_float``, ``obstacle_grid``). The Franka rollout kernel does
-  not fuse the collision term yet, so rollouts take the generic path (states, then torch
-  and Warp costs).
+  not fuse the collision term yet: :class:`FrankaObstaclesDynamics` evaluates the Franka
+  terms in their fused kernel and the collision term on the states of a second rollout
+  launch (torch sphere FK + the Warp SDF kernel).
 * Seeds: test 1200, validation 2200, training 3200 (+ iteration); the held-out
   generalisation set (three obstacles, never for training or tuning): seed 1300,
   :meth:`FrankaObstaclesTask.make_generalization_env`.
@@ -53,7 +54,7 @@ from l2o.costs.franka import (
     FrankaStopConfig,
     FrankaVelocityLimitConfig,
 )
-from l2o.dynamics.franka import FrankaConfig
+from l2o.dynamics.franka import FrankaConfig, FrankaDynamics
 from l2o.envs.franka_mujoco import FrankaMujocoEnv
 from l2o.envs.model_env import episode_generator
 from l2o.geometry.fcl_check import FclChecker
@@ -74,6 +75,7 @@ __all__ = [
     "FrankaObstaclesConfig",
     "FrankaObstaclesTask",
     "FrankaObstaclesEnv",
+    "FrankaObstaclesDynamics",
     "infeasible_fraction",
 ]
 
@@ -157,6 +159,49 @@ class FrankaObstaclesConfig:
     collision on the way), m."""
 
 
+class FrankaObstaclesDynamics(FrankaDynamics):
+    """The Warp Franka model, splitting a mixed cost: Franka terms fused in the rollout
+    kernel, any other term (the collision cost) on the states of a second rollout.
+
+    A cost that is a :class:`~l2o.costs.base.WeightedSum` of Franka terms plus others is
+    split once per cost object; any other cost goes the parent's way.
+    """
+
+    def __init__(self, config: FrankaConfig | None = None):
+        super().__init__(config)
+        self._splits: dict[int, tuple] = {}
+
+    def _split(self, cost: Cost):
+        from l2o.costs.franka import FrankaCostTerm
+
+        key = id(cost)
+        cached = self._splits.get(key)
+        if cached is not None and cached[0] is cost:
+            return cached[1]
+        split = None
+        if isinstance(cost, WeightedSum):
+            pairs = list(zip(cost.terms, cost.weights))
+            franka = [(t, w) for t, w in pairs if isinstance(t, FrankaCostTerm)]
+            others = [(t, w) for t, w in pairs if not isinstance(t, FrankaCostTerm)]
+            if franka and others:
+                fused = WeightedSum([t for t, _ in franka], [w for _, w in franka])
+                split = (fused, others)
+        self._splits[key] = (cost, split)  # holds cost: its id stays unique while cached
+        return split
+
+    def rollout_cost(self, state, actions, cost, context=None):
+        """Total cost (B, N): fused Franka terms + the other terms on rolled-out states."""
+        split = self._split(cost)
+        if split is None:
+            return super().rollout_cost(state, actions, cost, context)
+        fused, others = split
+        total = super().rollout_cost(state, actions, fused, context)
+        states = self.rollout(state, actions)
+        for term, weight in others:
+            total = total + weight * term.total(states, actions, context).to(total.dtype)
+        return total
+
+
 class FrankaObstaclesEnv(FrankaMujocoEnv):
     """The reacher's MuJoCo plant whose observation also carries each env's packed world.
 
@@ -227,6 +272,11 @@ class FrankaObstaclesTask(FrankaReacherTask):
     @property
     def seeds(self) -> Seeds:
         return Seeds(test=1200, validation=2200, train=3200)
+
+    def make_dynamics(self, spec=None):
+        if spec is None:
+            return FrankaObstaclesDynamics(self.config.dynamics)
+        return super().make_dynamics(spec)
 
     def make_cost(self, specs=None) -> Cost:
         reacher = super().make_cost(specs)
