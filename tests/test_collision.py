@@ -322,6 +322,42 @@ def test_fcl_distance_matches_closed_form_capsule_sphere_distances():
         assert res.collide == (exact < 0)
 
 
+def test_sphere_set_lies_inside_the_capsules_and_covers_them_to_within_the_band():
+    """Why the verdicts agree outside the band: every sphere is inside a capsule (so the
+    spheres never report a collision the capsules do not have, up to float32), and each
+    capsule's spheres run from end to end, so the capsule surface sticks out of them by at
+    most r - sqrt(r^2 - (s/2)^2) (s: spacing of the centres), less than the band."""
+    model = load_panda()
+    worst = 0.0
+    for link, a, b, r in model.capsules:
+        axis = b - a
+        on = []
+        for k in np.flatnonzero(model.sphere_link == link):
+            c, rs = model.sphere_center[k], model.sphere_radius[k]
+            t = float(np.clip((c - a) @ axis / max(axis @ axis, 1e-12), 0, 1))
+            if np.linalg.norm(c - (a + t * axis)) + rs <= r + 1e-9 and rs == pytest.approx(r):
+                on.append(t)
+        assert on, f"capsule on link {link} has no spheres"
+        on = np.sort(on)
+        assert on[0] == pytest.approx(0.0) and on[-1] == pytest.approx(1.0)
+        gap = np.diff(on).max(initial=0.0) * np.linalg.norm(axis)
+        worst = max(worst, r - np.sqrt(max(r * r - 0.25 * gap * gap, 0.0)))
+    for k in range(model.num_spheres):  # no sphere outside every capsule of its link
+        c, rs = model.sphere_center[k], model.sphere_radius[k]
+        inside = [
+            np.linalg.norm(
+                c - (a + np.clip((c - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1) * (b - a))
+            )
+            + rs
+            <= r + 1e-9
+            for link, a, b, r in model.capsules
+            if link == model.sphere_link[k]
+        ]
+        assert any(inside), model.sphere_names[k]
+    logger.info("sphere set: worst coverage gap to the capsules %.2f mm", 1e3 * worst)
+    assert worst < BAND
+
+
 def _random_primitive_world(rng, count: int) -> World:
     """Obstacles in the arm's reach: centres 0.3-0.8 m from the base's axis, 0-1 m high."""
     obs = []
