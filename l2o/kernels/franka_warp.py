@@ -54,6 +54,30 @@ vec7 = wp.types.vector(length=7, dtype=wp.float32)
 
 @wp.func
 def dh_link(rot: wp.mat33, pos: wp.vec3, offset: wp.vec3, cs_alpha: wp.vec2, angle: float):
+    return dh_link_cs(rot, pos, offset, cs_alpha, wp.cos(angle), wp.sin(angle))
+
+
+@wp.func
+def rotate_cs(c: float, s: float, delta: float) -> wp.vec2:
+    """(cos, sin) of angle + delta from those of angle: sin and cos are over half of the
+    FK's time on a CPU, and along a rollout each joint moves by a small delta per step, so
+    a short polynomial (|delta| < 0.25 rad: truncation < 1e-9) and one Newton step back to
+    the unit circle replace them; larger steps call sin and cos."""
+    if wp.abs(delta) > 0.25:
+        return wp.vec2(0.0, 0.0)  # caller recomputes
+    d2 = delta * delta
+    sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0))
+    cn = c * cd - s * sd
+    sn = s * cd + c * sd
+    k = 1.5 - 0.5 * (cn * cn + sn * sn)
+    return wp.vec2(cn * k, sn * k)
+
+
+@wp.func
+def dh_link_cs(
+    rot: wp.mat33, pos: wp.vec3, offset: wp.vec3, cs_alpha: wp.vec2, cq: float, sq: float
+):
     """Link j+1 from link j's world pose (rot, pos): pos' = pos + rot offset,
     rot' = rot RotX(alpha) RotZ(angle). Exploits the modified-DH form (fixed rotations
     about x, joints about z) to use 24 instead of 63 multiplies per joint."""
@@ -66,8 +90,6 @@ def dh_link(rot: wp.mat33, pos: wp.vec3, offset: wp.vec3, cs_alpha: wp.vec2, ang
     r2 = wp.vec3(rot[0, 2], rot[1, 2], rot[2, 2])
     c1 = r1 * ca + r2 * sa
     c2 = r2 * ca - r1 * sa
-    cq = wp.cos(angle)
-    sq = wp.sin(angle)
     n0 = c0 * cq + c1 * sq
     n1 = c1 * cq - c0 * sq
     return wp.matrix_from_cols(n0, n1, c2), new_pos
@@ -136,6 +158,8 @@ def rollout_kernel(
     q = vec7()
     dq = vec7()
     ddq_prev = vec7()
+    cq = vec7()
+    sq = vec7()
     lo = vec7()
     hi = vec7()
     qlo = vec7()
@@ -146,6 +170,8 @@ def rollout_kernel(
     for j in range(NUM_JOINTS):
         q[j] = state[b, j]
         dq[j] = state[b, NUM_JOINTS + j]
+        cq[j] = wp.cos(q[j])
+        sq[j] = wp.sin(q[j])
         lo[j] = limits[0, j]
         hi[j] = limits[1, j]
         qlo[j] = limits[2, j] + margin
@@ -183,6 +209,11 @@ def rollout_kernel(
             dq[j] = v
             q[j] = p
             if compute_cost != 0:
+                cs = rotate_cs(cq[j], sq[j], v * dt)
+                if cs[0] == 0.0 and cs[1] == 0.0:
+                    cs = wp.vec2(wp.cos(p), wp.sin(p))
+                cq[j] = cs[0]
+                sq[j] = cs[1]
                 c += w_qlim * (hinge(p - qhi[j]) + hinge(qlo[j] - p))
                 av = wp.abs(v)
                 c += w_vlim * hinge(av - vmax[j])
@@ -203,7 +234,7 @@ def rollout_kernel(
             rot = wp.identity(n=3, dtype=float)
             pos = wp.vec3(0.0, 0.0, 0.0)
             for j in range(NUM_JOINTS):
-                rot, pos = dh_link(rot, pos, offsets[j], alphas[j], q[j])
+                rot, pos = dh_link_cs(rot, pos, offsets[j], alphas[j], cq[j], sq[j])
             ee_pos = pos + rot * ee_p
             dist = wp.length(ee_pos - g)
             wg = w_goal
