@@ -15,7 +15,11 @@ from tensordict import TensorDict  # noqa: E402
 from l2o.envs.model_env import episode_generator  # noqa: E402
 from l2o.geometry.fcl_check import FclChecker  # noqa: E402
 from l2o.registry import load  # noqa: E402
-from l2o.tasks.franka_obstacles import FrankaObstaclesTask, infeasible_fraction  # noqa: E402
+from l2o.tasks.franka_obstacles import (  # noqa: E402
+    FrankaObstaclesTask,
+    feasibility_bounds,
+    infeasible_fraction,
+)
 
 
 @pytest.fixture(scope="module")
@@ -148,9 +152,13 @@ def test_infeasible_fraction_flags_a_goal_inside_an_obstacle(task, monkeypatch):
         goal, quat, _ = FrankaObstaclesTask.sample_scenario(task, gen, count)
         return goal, quat, World((Sphere(tuple(goal.double().tolist()), 0.1),))
 
+    first = feasibility_bounds(task, task.seeds.test, count=1, restarts=8, iters=300)
+    assert first.status[0] in ("path", "unknown") and first.lower <= first.upper
     monkeypatch.setattr(task, "sample_scenario", swallowed)
     frac, flags = infeasible_fraction(task, task.seeds.test, count=1, restarts=8)
     assert flags == [True] and frac == 1.0
+    bounds = feasibility_bounds(task, task.seeds.test, count=1, restarts=8, iters=50)
+    assert bounds.status == ["no_goal_pose"] and bounds.lower == bounds.upper == 1.0
 
 
 def test_split_rollout_cost_equals_the_generic_path(task):

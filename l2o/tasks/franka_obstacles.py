@@ -28,7 +28,8 @@ distribution, cost terms) plus spherical obstacles, 600 steps.
 * Seeds: test 1200, validation 2200, training 3200 (+ iteration); the held-out
   generalisation set (three obstacles, never for training or tuning): seed 1300,
   :meth:`FrankaObstaclesTask.make_generalization_env`.
-* Infeasibility: :func:`infeasible_fraction` (a lower bound, see there).
+* Infeasibility: :func:`infeasible_fraction` (a lower bound: no collision-free goal pose)
+  and :func:`feasibility_bounds` (adds an upper bound: no path found by RRT-Connect).
 
 The cost weights and controller defaults are not calibrated against the paper's MPPI
 column yet; the version says so (v0).
@@ -77,6 +78,8 @@ __all__ = [
     "FrankaObstaclesEnv",
     "FrankaObstaclesDynamics",
     "infeasible_fraction",
+    "feasibility_bounds",
+    "Feasibility",
 ]
 
 
@@ -434,3 +437,143 @@ def infeasible_fraction(
         feasible = any(not checker.check(qi).collide for qi in q.numpy()[ok])
         flags.append(not feasible)
     return float(np.mean(flags)) if flags else 0.0, flags
+
+
+# -- feasibility by planning -----------------------------------------------------------------------
+@dataclass
+class Feasibility:
+    """Bounds on the infeasible fraction of a set of scenarios.
+
+    Attributes:
+        lower: fraction with no collision-free configuration at the goal (surely infeasible).
+        upper: fraction where, in addition, RRT-Connect found no collision-free path within
+            its budget (feasible if not counted here: a path was found and checked by FCL).
+        status: per scenario "no_goal_pose", "path" or "unknown" (no path found).
+    """
+
+    lower: float
+    upper: float
+    status: list[str]
+
+
+class _Clearance:
+    """Sphere-set clearance of configurations (torch FK + the torch SDF, float64)."""
+
+    def __init__(self, robot, world: World):
+        from l2o.costs.collision import SphereFK
+        from l2o.geometry.world import pack_worlds
+
+        self.fk = SphereFK(robot, dtype=torch.float64)
+        self.pack = pack_worlds([world])
+
+    def __call__(self, qs: torch.Tensor) -> torch.Tensor:
+        from l2o.geometry.sdf import world_sdf_torch
+
+        centers = self.fk(qs).reshape(1, -1, 3)
+        d = world_sdf_torch(centers, self.pack).reshape(qs.shape[0], -1) - self.fk.radii
+        return d.amin(-1)
+
+
+def _rrt_connect(clear, start, goals, lo, hi, gen, iters, extend, step, margin):
+    """Joint-space RRT-Connect from ``start`` (7,) to any of ``goals`` (G, 7); an edge is
+    free if the sphere-set clearance at points ``step`` rad apart is >= ``margin``.
+    Returns the path (P, 7) or None."""
+
+    def edge_free(a, b):
+        n = max(2, int(torch.ceil((b - a).abs().max() / step)) + 1)
+        qs = a + torch.linspace(0, 1, n, dtype=a.dtype)[:, None] * (b - a)
+        return bool((clear(qs) >= margin).all())
+
+    trees = [([start], [-1]), ([g for g in goals], [-1] * len(goals))]
+    for it in range(iters):
+        grow, other = trees[it % 2], trees[(it + 1) % 2]
+        target = lo + (hi - lo) * torch.rand(7, generator=gen, dtype=torch.float64)
+        nodes = torch.stack(grow[0])
+        near = int((nodes - target).abs().amax(-1).argmin())
+        delta = target - grow[0][near]
+        q_new = grow[0][near] + delta * min(1.0, extend / float(delta.abs().max()))
+        if not edge_free(grow[0][near], q_new):
+            continue
+        grow[0].append(q_new)
+        grow[1].append(near)
+        # connect the other tree greedily toward q_new
+        onodes = torch.stack(other[0])
+        cur = int((onodes - q_new).abs().amax(-1).argmin())
+        while True:
+            delta = q_new - other[0][cur]
+            dist = float(delta.abs().max())
+            q_next = q_new if dist <= extend else other[0][cur] + delta * (extend / dist)
+            if not edge_free(other[0][cur], q_next):
+                break
+            other[0].append(q_next)
+            other[1].append(cur)
+            cur = len(other[0]) - 1
+            if q_next is q_new:
+
+                def chain(tree, i):
+                    out = []
+                    while i != -1:
+                        out.append(tree[0][i])
+                        i = tree[1][i]
+                    return out
+
+                a = chain(grow, len(grow[0]) - 1)[::-1]
+                b = chain(other, cur)
+                path = a + b[1:]
+                return torch.stack(path if it % 2 == 0 else path[::-1])
+    return None
+
+
+def feasibility_bounds(
+    task: FrankaObstaclesTask,
+    seed: int,
+    count: int = 30,
+    obstacles: int | None = None,
+    restarts: int = 64,
+    iters: int = 1500,
+    extend: float = 0.3,
+    step: float = 0.02,
+    margin: float = 0.02,
+) -> Feasibility:
+    """Bracket the infeasible fraction of the ``count`` scenarios of ``seed``.
+
+    Goal poses: collision-free IK solutions as in :func:`infeasible_fraction` (none: the
+    scenario is surely infeasible). Then joint-space RRT-Connect (``iters`` iterations,
+    extension ``extend`` rad, edges checked every ``step`` rad with the sphere set's
+    clearance >= ``margin``, which exceeds the spheres' 8 mm coverage gap to the capsules)
+    from the start to any goal pose; a found path is densified to ``step`` and confirmed by
+    FCL (the task's judge). No path within the budget leaves the scenario "unknown" and
+    counted in the upper bound only. Seeded per scenario (deterministic).
+    """
+    robot = task.robot
+    lo, hi = torch.as_tensor(robot.q_min), torch.as_tensor(robot.q_max)
+    status = []
+    for k in range(count):
+        goal, _, world = task.sample_scenario(episode_generator(seed, k), obstacles)
+        gen = torch.Generator().manual_seed(int(seed) * 100003 + k)
+        q0 = lo + (hi - lo) * torch.rand(restarts, 7, generator=gen, dtype=torch.float64)
+        q, err = _ik(task, goal.double(), torch.cat([task.start[None], q0]))
+        checker = FclChecker(world, robot)
+        clear = _Clearance(robot, world)
+        ok = err < task.config.success_distance
+        free = [qi for qi in q[ok] if not checker.check(qi.numpy()).collide]
+        if not free:
+            status.append("no_goal_pose")
+            continue
+        goals = [g for g in free if float(clear(g[None])[0]) >= margin]
+        if not goals:  # reachable only in contact range of the sphere set: undecided
+            status.append("unknown")
+            continue
+        path = _rrt_connect(clear, task.start, goals, lo, hi, gen, iters, extend, step, margin)
+        if path is not None:
+            dense = [path[:1]]
+            for a, b in zip(path[:-1], path[1:]):
+                n = max(2, int(torch.ceil((b - a).abs().max() / step)) + 1)
+                dense.append(a + torch.linspace(0, 1, n, dtype=a.dtype)[1:, None] * (b - a))
+            if checker.path_collides(torch.cat(dense).numpy()):
+                path = None
+        status.append("path" if path is not None else "unknown")
+        logger.info("scenario %d of seed %d: %s", k, seed, status[-1])
+    lower = sum(s == "no_goal_pose" for s in status) / max(count, 1)
+    upper = sum(s != "path" for s in status) / max(count, 1)
+    return Feasibility(lower=lower, upper=upper, status=status)
