@@ -21,6 +21,11 @@
 #     orders of magnitude between hanging and balancing, so standardised costs of one step
 #     were nearly equal; min-max is also what the MPPI expert computes its weights from.
 #     It halved the validation loss at M = 4 (0.0126 vs 0.0181, same schedule).
+#   validation: aggregate -- the paper validates on held-out expert-only episodes; here the
+#     last 12.5 % of every DAgger iteration's episodes are held out as well, so the
+#     best-by-validation network is chosen on the states the learner itself visits. With
+#     the fixed expert-only set the selected M = 4 network never drove the pole up alone
+#     (0 % on the 30 validation episodes); with this it did in 30 % (same budget).
 #   The learner also reads the previous-best candidate's control sequence (the trainer's
 #     automatic sequence_inputs = 1): with include_best that candidate is not a function
 #     of the mean, so its cost alone would not say where it lies.
@@ -36,6 +41,7 @@ train:
   rollouts: 32
   beta: 0.7
   mixing: step
+  validation: aggregate
   epochs: 20
   max_steps: 600
   batch_size: 256
