@@ -92,6 +92,13 @@ class GaussianUpdatePolicy(nn.Module):
         else:
             self.register_buffer("log_std", log_std)
 
+    def train(self, mode: bool = True) -> GaussianUpdatePolicy:
+        super().train(mode)
+        # Dropout stays off whatever a caller (a collector worker, the loss) asks: PPO's
+        # ratios and reproducible rollouts need a deterministic location.
+        self.net.eval()
+        return self
+
     def forward(self, mean, cov, costs, extra=None):
         lead = mean.shape[:-2]
         mean, cov, costs = mean.flatten(0, -3), cov.flatten(0, -3), costs.flatten(0, -2)
@@ -109,19 +116,44 @@ class NoisePolicy(TensorDictModuleBase):
 
     Reads the observation keys of :class:`UpdateEnv`; writes ``loc``, ``scale``,
     ``action`` (B, D) and ``action_log_prob`` (B,).
+
+    Batch invariance: the network runs on one row at a time. A matrix product's rounding
+    depends on the batch size (BLAS picks kernels by shape; 1e-6 differences between 8
+    and 16 rows were measured), and a swing-up amplifies that to different episodes
+    within 200 steps -- so without this, 1 and 2 workers (16 vs 8 envs each) would not
+    give the same dataset. For the same reason it runs on one thread: MKL's rounding
+    depends on the thread count too (3e-7 measured between 1 and 2 threads), and
+    workers run single-threaded. Per-row evaluation costs ~0.1 ms per env and step.
     """
 
-    def __init__(self, module: TensorDictModule, deterministic: bool = False):
+    def __init__(
+        self, module: TensorDictModule, deterministic: bool = False, row_by_row: bool = True
+    ):
         super().__init__()
         self.module = module
         self.deterministic = deterministic
+        self.row_by_row = row_by_row
         self.in_keys = [*module.in_keys, "policy_noise"]
         self.out_keys = ["loc", "scale", "action", "action_log_prob"]
 
     @torch.no_grad()
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        self.module(tensordict)
-        loc, scale = tensordict.get("loc"), tensordict.get("scale")
+        if self.row_by_row and tensordict.batch_dims == 1:
+            inputs = [tensordict.get(key) for key in self.module.in_keys]
+            net = self.module.module
+            threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+            try:
+                rows = [net(*[x[i : i + 1] for x in inputs]) for i in range(tensordict.shape[0])]
+            finally:
+                torch.set_num_threads(threads)
+            loc = torch.cat([r[0] for r in rows])
+            scale = torch.cat([r[1] for r in rows])
+            tensordict.set("loc", loc)
+            tensordict.set("scale", scale)
+        else:
+            self.module(tensordict)
+            loc, scale = tensordict.get("loc"), tensordict.get("scale")
         if self.deterministic:
             action = loc
         else:
