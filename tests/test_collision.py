@@ -302,6 +302,13 @@ def test_collision_cost_from_states_uses_the_panda_spheres():
     torch.testing.assert_close(run, want, atol=1e-2, rtol=1e-5)
     fk = SphereFK(model, dtype=torch.float64)
     torch.testing.assert_close(fk(q), spheres, atol=1e-12, rtol=0)
+    # the fused Warp kernel (FK inside) against the torch backend, both reductions
+    for reduce in ("sum", "max"):
+        warp = SphereCollisionCost(SphereCollisionConfig(reduce=reduce))
+        ref = SphereCollisionCost(SphereCollisionConfig(reduce=reduce, backend="torch"))
+        a, b = warp.running(states, None, ctx), ref.running(states, None, ctx)
+        torch.testing.assert_close(a, b, atol=1e-2, rtol=1e-5)
+        assert (b > 0).any() and (b == 0).any()  # colliding and free poses were both seen
     with pytest.raises(KeyError, match="packed world"):
         cost.running(states, None, None)
 

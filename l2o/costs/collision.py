@@ -165,7 +165,40 @@ class SphereCollisionCost(Cost):
         )
         return pack_worlds([world] * num_envs)
 
+    def _chain(self, device) -> dict[str, torch.Tensor]:
+        """The robot's chain and spheres as float32 tensors for the fused Warp kernel."""
+        key = ("chain", str(device))
+        if key not in self._fks:
+            r = self.robot
+            f32 = functools.partial(torch.as_tensor, device=device, dtype=torch.float32)
+            self._fks[key] = {
+                "joint_pos": f32(r.joint_pos).contiguous(),
+                "joint_rot": f32(quat_to_mat(r.joint_quat)).contiguous(),
+                "sphere_link": torch.as_tensor(r.sphere_link, dtype=torch.int32, device=device),
+                "sphere_center": f32(r.sphere_center).contiguous(),
+                "radii": f32(r.sphere_radius).contiguous(),
+            }
+        return self._fks[key]
+
     def running(self, states, actions, context):
-        """(B, N, H) from the joint angles ``states[..., :7]`` (B, N, H, S)."""
-        fk = self.sphere_fk(states.device, states.dtype)
-        return self.from_spheres(fk(states[..., :NUM_JOINTS]), fk.radii, context)
+        """(B, N, H) from the joint angles ``states[..., :7]`` (B, N, H, S): on the Warp
+        backend FK and signed distances run in one kernel (no centres in memory); on the
+        torch backend through :class:`SphereFK` and :meth:`from_spheres`."""
+        if self.config.backend == "torch":
+            fk = self.sphere_fk(states.device, states.dtype)
+            return self.from_spheres(fk(states[..., :NUM_JOINTS]), fk.radii, context)
+        from l2o.geometry.sdf import chain_sphere_collision
+
+        if context is None or any(k not in context.keys() for k in CONTEXT_KEYS):
+            raise KeyError(f"the collision cost needs the packed world in context: {CONTEXT_KEYS}")
+        b = states.shape[0]
+        q = states[..., :NUM_JOINTS].reshape(b, -1, NUM_JOINTS)
+        cost, _ = chain_sphere_collision(
+            q,
+            self._chain(states.device),
+            context,
+            self.config.activation_distance,
+            self.config.weight,
+            self.config.reduce,
+        )
+        return cost.reshape(states.shape[:-1]).to(states.dtype)

@@ -13,8 +13,10 @@ Closed forms, with p_l = R^T (p - c) the point in the obstacle's frame:
 
 Obstacles come packed by :func:`l2o.geometry.world.pack_worlds` (layout documented there).
 The ``@wp.func`` :func:`world_sdf_wp` (point, env b, packed arrays) -> distance is what a
-fused rollout kernel calls; :data:`world_sdf_kernel` (B x P points) and
-:data:`sphere_collision_kernel` (B x T poses of K robot spheres) are the launchable kernels.
+fused rollout kernel calls; :data:`world_sdf_kernel` (B x P points),
+:data:`sphere_collision_kernel` (B x T poses of K robot spheres) and
+:data:`chain_sphere_collision_kernel` (the same from joint angles, FK included) are the
+launchable kernels.
 """
 
 from __future__ import annotations
@@ -53,10 +55,12 @@ __all__ = [
     "world_sdf",
     "world_sdf_torch",
     "sphere_collision",
+    "chain_sphere_collision",
     "world_sdf_wp",
     "obstacle_sdf_wp",
     "world_sdf_kernel",
     "sphere_collision_kernel",
+    "chain_sphere_collision_kernel",
 ]
 
 #: Distance reported where there is no obstacle (an empty world), m.
@@ -242,6 +246,56 @@ def sphere_collision_kernel(
 
 
 @wp.kernel
+def chain_sphere_collision_kernel(
+    q: wp.array3d(dtype=wp.float32),
+    joint_pos: wp.array(dtype=wp.vec3),
+    joint_rot: wp.array(dtype=wp.mat33),
+    sphere_link: wp.array(dtype=wp.int32),
+    sphere_center: wp.array(dtype=wp.vec3),
+    radii: wp.array(dtype=wp.float32),
+    oint: wp.array3d(dtype=wp.int32),
+    ofl: wp.array3d(dtype=wp.float32),
+    grid: wp.array2d(dtype=wp.float32),
+    activation: float,
+    weight: float,
+    reduce_max: int,
+    cost: wp.array2d(dtype=wp.float32),
+    clearance: wp.array2d(dtype=wp.float32),
+):
+    """:data:`sphere_collision_kernel` with the sphere centres from forward kinematics.
+
+    One thread per (env b, pose t) of joint angles q[b, t] (J,): a serial chain whose link
+    j (1..J) is link j-1 moved by ``joint_pos[j-1]``, rotated by ``joint_rot[j-1]`` then by
+    q about z (the modified-DH form of :mod:`l2o.robots.panda`); sphere k rides on link
+    ``sphere_link[k]`` (sorted ascending) at ``sphere_center[k]``. The centres never reach
+    memory."""
+    b, t = wp.tid()
+    pos = wp.vec3(0.0, 0.0, 0.0)
+    rot = wp.mat33(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    total = float(0.0)  # noqa: UP018 (Warp: a typed local stays mutable in the loop)
+    worst = float(_FAR)
+    k = int(0)  # noqa: UP018 (Warp: mutable in the loop)
+    num = radii.shape[0]
+    for j in range(joint_pos.shape[0] + 1):
+        if j > 0:
+            pos = pos + rot * joint_pos[j - 1]
+            c = wp.cos(q[b, t, j - 1])
+            s = wp.sin(q[b, t, j - 1])
+            rot = rot * joint_rot[j - 1] * wp.mat33(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+        while k < num and sphere_link[k] == j:
+            d = world_sdf_wp(pos + rot * sphere_center[k], b, oint, ofl, grid) - radii[k]
+            worst = wp.min(worst, d)
+            h = wp.max(activation - d, 0.0)
+            if reduce_max != 0:
+                total = wp.max(total, h)
+            else:
+                total = total + h
+            k = k + 1
+    cost[b, t] = weight * total
+    clearance[b, t] = worst
+
+
+@wp.kernel
 def _bake_kernel(
     mesh: wp.uint64,
     lo: wp.vec3,
@@ -410,6 +464,57 @@ def sphere_collision(
         inputs=[
             wp.from_torch(c, dtype=wp.vec3),
             wp.from_torch(radii.to(device=centers.device, dtype=torch.float32).contiguous()),
+            oint,
+            ofl,
+            grid,
+            float(activation),
+            float(weight),
+            int(reduce == "max"),
+        ],
+        outputs=[wp.from_torch(cost), wp.from_torch(clear)],
+        device=str(oint.device),
+    )
+    return cost, clear
+
+
+def chain_sphere_collision(
+    q: torch.Tensor,
+    chain: dict[str, torch.Tensor],
+    pack,
+    activation: float,
+    weight: float = 1.0,
+    reduce: str = "sum",
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`sphere_collision` of a robot's spheres posed by joint angles, in one kernel.
+
+    Args:
+        q: (B, T, J) joint angles.
+        chain: ``joint_pos`` (J, 3), ``joint_rot`` (J, 3, 3), ``sphere_link`` (K,) int
+            sorted ascending, ``sphere_center`` (K, 3), ``radii`` (K,), float32 on q's device
+            (see :data:`chain_sphere_collision_kernel`).
+        pack, activation, weight, reduce: as :func:`sphere_collision`.
+
+    Returns:
+        cost (B, T) and clearance (B, T), as :func:`sphere_collision`.
+    """
+    if reduce not in ("sum", "max"):
+        raise ValueError(f"reduce must be 'sum' or 'max', got {reduce!r}")
+    b, t, _ = q.shape
+    cost = torch.empty(b, t, dtype=torch.float32, device=q.device)
+    clear = torch.empty_like(cost)
+    if b * t == 0:
+        return cost, clear
+    oint, ofl, grid = _warp_world(pack)
+    wp.launch(
+        chain_sphere_collision_kernel,
+        dim=(b, t),
+        inputs=[
+            wp.from_torch(q.to(torch.float32).contiguous()),
+            wp.from_torch(chain["joint_pos"], dtype=wp.vec3),
+            wp.from_torch(chain["joint_rot"], dtype=wp.mat33),
+            wp.from_torch(chain["sphere_link"]),
+            wp.from_torch(chain["sphere_center"], dtype=wp.vec3),
+            wp.from_torch(chain["radii"]),
             oint,
             ofl,
             grid,
