@@ -106,7 +106,9 @@ def _episode(task, q: torch.Tensor) -> TensorDict:
     return TensorDict({"state": state, "action": torch.zeros(b, t - 1, 7)}, batch_size=[b])
 
 
-def test_success_needs_the_goal_and_no_collision(task):
+def test_success_needs_the_goal_and_no_collision():
+    # states only, no interpolation: the test's path jumps from the start to the goal
+    task = FrankaObstaclesTask(FrankaObstaclesTask.make_config({"judge_substeps": 1}))
     task.make_env(2, seed=5)  # the task judges episodes of its last env's seed
     scen = task.scenarios(5, 2)
     goal_q = []
@@ -173,3 +175,28 @@ def test_split_rollout_cost_equals_the_generic_path(task):
     plain = FrankaDynamics(task.config.dynamics)
     generic = plain.rollout_cost(td["state"], actions, cost, ctx)  # states, then cost.total
     torch.testing.assert_close(split, generic, rtol=1e-5, atol=1e-3)
+
+
+def test_the_judge_interpolates_between_control_steps(task):
+    """Two free states whose straight joint-space path crosses an obstacle: swinging joint
+    1 from -1 to +1 rad passes the ready pose, whose hand sits inside a sphere."""
+    from l2o.geometry.world import World, pack_worlds
+
+    hand = task._fk64(task.start)[0]
+    world = World.from_specs([{"type": "sphere", "center": hand.tolist(), "radius": 0.05}])
+    checker = FclChecker(world, task.robot)
+    a, b = task.start.clone(), task.start.clone()
+    a[0], b[0] = -1.0, 1.0
+    assert not checker.check(a.numpy()).collide and not checker.check(b.numpy()).collide
+    assert checker.check(task.start.numpy()).collide
+    q = torch.stack([a, b])[None]  # (1, 2, 7)
+    packed = pack_worlds([world])
+    record = TensorDict(
+        {k: packed[k][:, None].expand(1, 2, *packed[k].shape[1:]) for k in packed.keys()},
+        batch_size=[1, 2],
+    )
+    ep = _episode(task, q)
+    ep.set("record", record)
+    assert task.collided(ep).tolist() == [True]  # judge_substeps = 4 checks the midpoint
+    coarse = FrankaObstaclesTask(FrankaObstaclesTask.make_config({"judge_substeps": 1}))
+    assert coarse.collided(ep).tolist() == [False]

@@ -16,7 +16,8 @@ distribution, cost terms) plus spherical obstacles, 600 steps.
     outside it, and its lowest point is above the floor (z > 0).
 
 * Success: the reacher's (end effector within 0.02 m of the goal at the last step) and no
-  collision at any recorded state of the episode, judged by FCL on the MJCF's capsules
+  collision along the episode's path (every recorded state plus 3 joint-space
+  interpolations per control step, ``judge_substeps`` = 4), judged by FCL on the capsules
   (:class:`l2o.geometry.fcl_check.FclChecker`). The MuJoCo plant does not contain the
   obstacles (the arm would pass through them); a collision fails the episode.
 * Controller's cost: the reacher's terms plus :class:`l2o.costs.collision.SphereCollisionCost`
@@ -60,6 +61,8 @@ from l2o.envs.franka_mujoco import FrankaMujocoEnv
 from l2o.envs.model_env import episode_generator
 from l2o.geometry.fcl_check import FclChecker
 from l2o.geometry.world import (
+    F_POS,
+    F_SIZE,
     NUM_FLOAT,
     NUM_INT,
     Sphere,
@@ -160,6 +163,9 @@ class FrankaObstaclesConfig:
     success_distance: float = 0.02
     """Success: end effector within this distance of the goal at the last step (and no
     collision on the way), m."""
+    judge_substeps: int = 4
+    """Collision checks per control step when judging: the recorded joint angles and
+    linear interpolations between consecutive ones (the arm moves up to ~5 cm a step)."""
 
 
 class FrankaObstaclesDynamics(FrankaDynamics):
@@ -270,7 +276,6 @@ class FrankaObstaclesTask(FrankaReacherTask):
     def __init__(self, config: FrankaObstaclesConfig | None = None):
         super().__init__(config or FrankaObstaclesConfig())
         self._last_count: int = self.config.obstacles.count
-        self._start_checker = None
 
     @property
     def seeds(self) -> Seeds:
@@ -356,7 +361,7 @@ class FrankaObstaclesTask(FrankaReacherTask):
                 worlds.append(
                     World(
                         tuple(
-                            Sphere(tuple(f[:3].tolist()), float(f[12]))
+                            Sphere(tuple(f[F_POS : F_POS + 3].tolist()), float(f[F_SIZE]))
                             for i, f in zip(oi, of)
                             if i[0] != 0
                         )
@@ -369,8 +374,15 @@ class FrankaObstaclesTask(FrankaReacherTask):
         return [w for *_, w in self.scenarios(self._last_env_seed, b, self._last_count)]
 
     def collided(self, episode: TensorDictBase) -> torch.Tensor:
-        """(B,) bool: some recorded state of the episode collides (FCL, capsules)."""
-        q = episode.get("state")[..., :7].double().cpu().numpy()
+        """(B,) bool: the episode's path collides (FCL, capsules), checked at every recorded
+        state and ``judge_substeps - 1`` joint-space interpolations between consecutive ones."""
+        q = episode.get("state")[..., :7].double().cpu()
+        m = max(1, int(self.config.judge_substeps))
+        if m > 1 and q.shape[1] > 1:
+            s = torch.arange(m, dtype=q.dtype) / m  # (m,) fractions of each interval
+            between = q[:, :-1, None] + s[:, None] * (q[:, 1:, None] - q[:, :-1, None])
+            q = torch.cat([between.reshape(q.shape[0], -1, 7), q[:, -1:]], 1)
+        q = q.numpy()
         worlds = self._worlds_of(episode)
         out = [FclChecker(w, self.robot).path_collides(q[b]) for b, w in enumerate(worlds)]
         return torch.as_tensor(out, dtype=torch.bool)
