@@ -9,7 +9,9 @@ environments together (median of ``--reps`` steps after ``--warmup``):
   ``franka_torch`` (the torch reference: python loop over H, pytorch-kinematics FK);
 * ``kernel`` mode (needs only torch and warp, e.g. on a bare GPU machine): a minimal MPPI
   step in plain torch around the same ``rollout_cost`` (fixed Gaussian perturbations,
-  clamp, fused rollout + cost, softmax weights, weighted mean, shift).
+  clamp, fused rollout + cost, softmax weights, weighted mean, shift);
+* ``rollout`` mode: ``rollout_cost`` alone (the fused rollout and costs of all B x N
+  samples), i.e. the model's share of a step.
 
 The torch peer is skipped where B x N exceeds ``--peer-max`` (it takes minutes per step
 there on a CPU). Throughput is reported as state-steps per second, B N H / step time.
@@ -34,7 +36,7 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", default="1,128", help="environment batch sizes B")
     p.add_argument("--horizon", type=int, default=30, help="H")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
-    p.add_argument("--mode", choices=["auto", "controller", "kernel"], default="auto",
+    p.add_argument("--mode", choices=["auto", "controller", "kernel", "rollout"], default="auto",
                    help="whole controller step, or a minimal torch MPPI step (no tensordict)")  # fmt: skip
     p.add_argument("--reps", type=int, default=20, help="timed steps per cell")
     p.add_argument("--warmup", type=int, default=3, help="untimed steps per cell")
@@ -53,13 +55,20 @@ def _median_step(step, reps: int, warmup: int, device: torch.device) -> float:
     for _ in range(warmup):
         step()
     _sync(device)
-    times = []
+    times, cpu = [], []
     for _ in range(reps):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         step()
         _sync(device)
         times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    _LAST_CPU[0] = statistics.median(cpu)
     return statistics.median(times)
+
+
+#: process CPU time of the last timed cell (median per step): on a shared machine this is
+#: what the step costs when it is not descheduled
+_LAST_CPU = [0.0]
 
 
 def _problem(b: int, device):
@@ -124,6 +133,24 @@ def time_kernel(backend: str, n: int, b: int, h: int, device, reps: int, warmup:
         return _median_step(step, reps, warmup, device)
 
 
+def time_rollout(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+    from l2o.costs.franka import default_reacher_cost
+    from l2o.dynamics.franka import FrankaDynamics, FrankaTorchDynamics
+
+    model = FrankaDynamics() if backend == "franka" else FrankaTorchDynamics()
+    cost = default_reacher_cost()
+    state, goal = _problem(b, device)
+    context = {"goal": goal}
+    g = torch.Generator().manual_seed(0)
+    controls = torch.randn(b, n, h, 7, generator=g).to(device)
+
+    def step():
+        model.rollout_cost(state, controls, cost, context)
+
+    with torch.no_grad():
+        return _median_step(step, reps, warmup, device)
+
+
 def _machine(device: torch.device) -> str:
     if device.type == "cuda":
         return f"{torch.cuda.get_device_name(device)}, {platform.processor() or platform.machine()}"
@@ -146,13 +173,14 @@ def run(args) -> int:
             mode = "controller"
         except ImportError:
             mode = "kernel"
-    timer = time_controller if mode == "controller" else time_kernel
+    timer = {"controller": time_controller, "kernel": time_kernel, "rollout": time_rollout}[mode]
     samples = [int(v) for v in str(args.samples).split(",")]
     batches = [int(v) for v in str(args.batch).split(",")]
     h = args.horizon
     rows = []
     header = (
-        f"{'B':>5} {'N':>5} {'warp ms':>9} {'torch ms':>10} {'speed-up':>8} {'warp Gstate/s':>14}"
+        f"{'B':>5} {'N':>5} {'warp ms':>9} {'(cpu ms)':>9} {'torch ms':>10} {'speed-up':>8} "
+        f"{'warp Gstate/s':>14}"
     )
     logger.info("Franka MPC step, H=%d, %s mode, device %s (%s)", h, mode, device, _machine(device))
     logger.info(header)
@@ -160,6 +188,7 @@ def run(args) -> int:
         for n in samples:
             reps = max(3, args.reps if b * n <= 8192 else args.reps // 4)
             warp_s = timer("franka", n, b, h, device, reps, args.warmup)
+            warp_cpu_s = _LAST_CPU[0]
             torch_s = None
             if not args.no_peer and b * n <= args.peer_max:
                 torch_s = timer("franka_torch", n, b, h, device, max(3, reps // 5), 1)
@@ -168,6 +197,7 @@ def run(args) -> int:
                 "N": n,
                 "H": h,
                 "warp_ms": 1e3 * warp_s,
+                "warp_cpu_ms": 1e3 * warp_cpu_s,
                 "torch_ms": None if torch_s is None else 1e3 * torch_s,
                 "speedup": None if torch_s is None else torch_s / warp_s,
                 "warp_state_steps_per_s": b * n * h / warp_s,
@@ -176,7 +206,7 @@ def run(args) -> int:
             t = "skipped" if torch_s is None else f"{1e3 * torch_s:.2f}"
             s = "" if torch_s is None else f"{torch_s / warp_s:.1f}x"
             logger.info(
-                f"{b:>5} {n:>5} {1e3 * warp_s:>9.3f} {t:>10} {s:>8} "
+                f"{b:>5} {n:>5} {1e3 * warp_s:>9.3f} {1e3 * warp_cpu_s:>9.3f} {t:>10} {s:>8} "
                 f"{b * n * h / warp_s / 1e9:>14.4f}"
             )
     result = {
@@ -186,6 +216,7 @@ def run(args) -> int:
         "machine": _machine(device),
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
         "rows": rows,
     }
     try:

@@ -167,6 +167,7 @@ class FrankaDynamics(_FrankaBase):
         self._consts: dict[str, dict] = {}
         self._graphs: dict[tuple, dict] = {}
         self._fused: dict[int, tuple] = {}
+        self._side_streams: dict[str, tuple] = {}
 
     # -- constant inputs, per device ----------------------------------------------------
     def _constants(self, device: torch.device) -> dict:
@@ -280,7 +281,7 @@ class FrankaDynamics(_FrankaBase):
         self._launch(state, actions, goal, goal_quat, params, None, out)
         return out.to(actions.dtype)
 
-    def _launch(self, state, actions, goal, goal_quat, params, states_out, cost_out):
+    def _launch(self, state, actions, goal, goal_quat, params, states_out, cost_out, stream=None):
         import warp as wp
 
         device = actions.device
@@ -315,7 +316,7 @@ class FrankaDynamics(_FrankaBase):
                 arr(cost_out) if compute_cost else c["dummy2"],
             ],
             device=_wp_device(device),
-            stream=_wp_stream(device),
+            stream=stream if stream is not None else _wp_stream(device),
         )
 
     def _dts_array(self, horizon: int, device, dts: torch.Tensor):
@@ -329,42 +330,59 @@ class FrankaDynamics(_FrankaBase):
         return arrays[key]
 
     def _graph_launch(self, state, actions, goal, goal_quat, params) -> torch.Tensor:
-        """CUDA: copy the inputs into static buffers and replay the captured launch."""
+        """CUDA: copy the inputs into static buffers and replay the captured launch.
+
+        Capture and replay run on a side stream of this model's (CUDA cannot capture the
+        legacy default stream that torch uses by default), ordered against the caller's
+        stream by events both ways.
+        """
         import warp as wp
 
         b, n, h, _ = actions.shape
-        key = (str(actions.device), b, n, h, goal_quat is not None)
-        g = self._graphs.get(key)
-        if g is None:
-            f32 = {"device": actions.device, "dtype": torch.float32}
-            g = {
-                "state": torch.zeros(b, STATE_DIM, **f32),
-                "actions": torch.zeros(b, n, h, NUM_JOINTS, **f32),
-                "goal": torch.zeros(b, 3, **f32),
-                "goal_quat": torch.zeros(b, 4, **f32) if goal_quat is not None else None,
-                "params": torch.zeros(NUM_PARAMS, **f32),
-                "cost": torch.zeros(b, n, **f32),
-            }
-            self._launch(  # compile and load the module outside the capture
-                g["state"], g["actions"], g["goal"], g["goal_quat"], g["params"], None, g["cost"]
-            )
-            stream = _wp_stream(actions.device)
-            with wp.ScopedCapture(device=_wp_device(actions.device), stream=stream) as cap:
-                self._launch(
-                    g["state"], g["actions"], g["goal"], g["goal_quat"], g["params"], None,
-                    g["cost"],
-                )  # fmt: skip
-            g["graph"] = cap.graph
-            self._graphs[key] = g
-            logger.debug("captured a CUDA graph for %s", key)
-        g["state"].copy_(state)
-        g["actions"].copy_(actions)
-        g["goal"].copy_(goal)
-        if goal_quat is not None:
-            g["goal_quat"].copy_(goal_quat)
-        g["params"].copy_(params)
-        wp.capture_launch(g["graph"], stream=_wp_stream(actions.device))
-        return g["cost"].clone().to(actions.dtype)
+        device = actions.device
+        key = (str(device), b, n, h, goal_quat is not None)
+        caller = torch.cuda.current_stream(device)
+        if str(device) not in self._side_streams:
+            torch_side = torch.cuda.Stream(device)
+            self._side_streams[str(device)] = (torch_side, wp.stream_from_torch(torch_side))
+        side, wp_side = self._side_streams[str(device)]
+        side.wait_stream(caller)
+        with torch.cuda.stream(side):
+            g = self._graphs.get(key)
+            if g is None:
+                g = self._capture(key, b, n, h, device, goal_quat is not None, wp_side)
+            g["state"].copy_(state)
+            g["actions"].copy_(actions)
+            g["goal"].copy_(goal)
+            if goal_quat is not None:
+                g["goal_quat"].copy_(goal_quat)
+            g["params"].copy_(params)
+            wp.capture_launch(g["graph"], stream=wp_side)
+            out = g["cost"].to(actions.dtype, copy=True)
+        caller.wait_stream(side)
+        out.record_stream(caller)
+        return out
+
+    def _capture(self, key, b, n, h, device, use_rot: bool, stream) -> dict:
+        import warp as wp
+
+        f32 = {"device": device, "dtype": torch.float32}
+        g = {
+            "state": torch.zeros(b, STATE_DIM, **f32),
+            "actions": torch.zeros(b, n, h, NUM_JOINTS, **f32),
+            "goal": torch.zeros(b, 3, **f32),
+            "goal_quat": torch.zeros(b, 4, **f32) if use_rot else None,
+            "params": torch.zeros(NUM_PARAMS, **f32),
+            "cost": torch.zeros(b, n, **f32),
+        }
+        args = (g["state"], g["actions"], g["goal"], g["goal_quat"], g["params"], None, g["cost"])
+        self._launch(*args, stream=stream)  # loads the module outside the capture
+        with wp.ScopedCapture(device=_wp_device(device), stream=stream) as capture:
+            self._launch(*args, stream=stream)
+        g["graph"] = capture.graph
+        self._graphs[key] = g
+        logger.debug("captured a CUDA graph for %s", key)
+        return g
 
 
 def _wp_device(device: torch.device) -> str:
