@@ -105,6 +105,7 @@ class EpisodeCollector:
         episodes: E, episodes per iteration.
         config: :class:`CollectionConfig`.
         start_iteration: the first iteration :meth:`collect` will be asked for.
+        first_episode: episode index of iteration 0's first episode.
 
     :meth:`collect` returns a (E, T) TensorDict in episode order (TorchRL's layout:
     observation keys, ``action``, ``next``...).
@@ -117,8 +118,10 @@ class EpisodeCollector:
         episodes: int,
         config: CollectionConfig | None = None,
         start_iteration: int = 0,
+        first_episode: int = 0,
     ):
         self.spec, self.policy, self.episodes = spec, policy, episodes
+        self.first_episode = first_episode
         self.config = config or CollectionConfig()
         self.length = _episode_length(spec)
         self.shards = shards(episodes, self.config.workers)
@@ -131,7 +134,14 @@ class EpisodeCollector:
     # -- TorchRL collectors ---------------------------------------------------------------
     def _env_fns(self, iteration: int) -> list:
         return [
-            functools.partial(make_update_env, self.spec, size, start, self.episodes, iteration)
+            functools.partial(
+                make_update_env,
+                self.spec,
+                size,
+                self.first_episode + start,
+                self.episodes,
+                iteration,
+            )
             for start, size in self.shards
         ]
 
@@ -179,7 +189,8 @@ class EpisodeCollector:
             self._shutdown()
 
     def collect(self, iteration: int) -> TensorDictBase:
-        """The (E, T) rollouts of iteration ``iteration`` (episodes ``iteration * E + [0, E)``)."""
+        """The (E, T) rollouts of iteration ``iteration``: episodes ``first_episode +
+        iteration * E + [0, E)``."""
         if self.config.backend == "ray":
             return self._collect_ray(iteration)
         attempts = 0
@@ -209,7 +220,7 @@ class EpisodeCollector:
             return self._check(data.reshape(self.episodes, self.length), iteration)
 
     def _check(self, data: TensorDictBase, iteration: int) -> TensorDictBase:
-        expected = iteration * self.episodes + torch.arange(self.episodes)
+        expected = self.first_episode + iteration * self.episodes + torch.arange(self.episodes)
         got = data.get("episode")[:, 0].cpu()
         if not torch.equal(got, expected):
             raise RuntimeError(f"collected episodes {got.tolist()}, expected {expected.tolist()}")
@@ -231,7 +242,9 @@ class EpisodeCollector:
         policy_ref = ray.put(self.policy)
         start = time.perf_counter()
         futures = [
-            remote.remote(self.spec, policy_ref, size, first, self.episodes, iteration)
+            remote.remote(
+                self.spec, policy_ref, size, self.first_episode + first, self.episodes, iteration
+            )
             for first, size in self.shards
         ]
         parts = ray.get(futures)

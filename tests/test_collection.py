@@ -143,3 +143,57 @@ def test_ray_local_cluster_same_dataset_and_retried_task(reference, tmp_path):
     assert marker.is_file(), "the fault was never injected"
     _assert_same(got[0], first)
     _assert_same(got[1], second)
+
+
+#: Tiny DAgger: expert N = 6, learner M = 2 (+ mean and best), 20-step episodes.
+DAGGER = {
+    "task": {"name": "cartpole", "episode_length": 20},
+    "controller": {
+        "num_samples": 6,
+        "horizon": 8,
+        "noise_std": 5.0,
+        "include_mean": True,
+        "include_best": True,
+    },
+    "sampler": {"name": "bspline", "num_knots": 4, "base": {"name": "halton"}},
+    "update": {"name": "mppi", "temperature": 0.1, "normalize_costs": "minmax"},
+}
+DAGGER_TRAIN = {
+    "learner_samples": [2],
+    "bootstrap_episodes": 8,
+    "rollout_batch": 4,
+    "iterations": 1,
+    "rollouts": 3,
+    "progress": False,
+    "learner": {"name": "learned", "hidden": 32},
+}
+
+
+def test_dagger_rows_through_collectors_are_daggers(tmp_path):
+    """The collector-driven DAgger gives the serial trainer's expert-only (bootstrap)
+    rows bit for bit, and its learner-only rows up to rounding."""
+    from l2o.trainers.dagger import DAggerTrainer
+    from l2o.trainers.dagger_parallel import ParallelDAggerTrainer
+
+    cfg = experiment_config(DAGGER)
+    serial = DAggerTrainer(DAggerTrainer.make_config(DAGGER_TRAIN), cfg, tmp_path / "s")
+    parallel = ParallelDAggerTrainer(
+        ParallelDAggerTrainer.make_config(DAGGER_TRAIN), cfg, tmp_path / "p"
+    )
+    gen = torch.Generator().manual_seed(0)
+    a = serial.collect(4, 3000, 2, 1.0, None, None, gen)
+    b = parallel.collect(4, 3000, 2, 1.0, None, None, gen)
+    assert sorted(a.keys()) == sorted(b.keys())
+    for key in a.keys():
+        assert torch.equal(a.get(key), b.get(key).to(a.get(key).dtype)), key
+    torch.manual_seed(0)
+    learner = serial.make_learner(2)
+    a = serial.collect(4, 3000, 2, 0.0, learner, 2, gen)
+    b = parallel.collect(4, 3000, 2, 0.0, learner, 2, gen)
+    assert not b.get("use_expert").any()
+    for key in ("shifted_mean", "costs", "extra_controls", "expert_mean", "action"):
+        torch.testing.assert_close(b.get(key), a.get(key), rtol=0, atol=1e-5, msg=key)
+    # Mixed: about beta of the steps execute the expert, from the episodes' own draws.
+    mixed = parallel.collect(4, 3000, 2, 0.5, learner, 2, gen)
+    share = mixed.get("use_expert").float().mean()
+    assert 0.3 < share < 0.7

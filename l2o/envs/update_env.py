@@ -23,9 +23,14 @@ Observation keys (B envs, H horizon, A action dim, N' candidates, M' observed co
 ``state`` (B, S); ``mean``, ``cov`` (B, H, A) the shifted warm start; ``costs`` (B, M');
 ``extra_controls`` (B, X, H, A) the X appended candidates (shifted mean / previous best;
 absent when X = 0); ``policy_noise`` (B, H * A) and ``mix_uniform`` (B,) per-episode draws
-for a stochastic policy; ``episode`` (B,), ``step_count`` (B, 1); with ``label=True`` also
-``expert_mean``/``expert_cov`` (B, H, A), the controller's own update rule on all N'
-costs (the DAgger label).
+for a stochastic policy, ``mix_episode`` (B,) one draw per episode; ``episode`` (B,),
+``step_count`` (B, 1); with ``label=True`` also ``expert_mean``/``expert_cov`` (B, H, A),
+the controller's own update rule on all N' costs (the DAgger label), ``all_costs``
+(B, N') and ``controls`` (B, N', H, A), every candidate.
+
+Action keys: ``action`` (B, H * A), the new mean; optionally ``use_expert`` (B,) bool:
+where False, the warm-started previous best is the cheapest of the *observed* candidates
+(the learner's own), as the learner's controller would keep at test time.
 """
 
 from __future__ import annotations
@@ -138,6 +143,7 @@ class UpdateEnv(EnvBase):
             "costs": Unbounded(shape=(b, m + self.extras), dtype=f32, device=device),
             "policy_noise": Unbounded(shape=(b, d), dtype=f32, device=device),
             "mix_uniform": Unbounded(shape=(b,), dtype=f32, device=device),
+            "mix_episode": Unbounded(shape=(b,), dtype=f32, device=device),
             "episode": Unbounded(shape=(b,), dtype=torch.int64, device=device),
             "step_count": Unbounded(shape=(b, 1), dtype=torch.int64, device=device),
         }
@@ -148,6 +154,9 @@ class UpdateEnv(EnvBase):
         if spec.label:
             obs["expert_mean"] = Unbounded(shape=(b, h, a), dtype=f32, device=device)
             obs["expert_cov"] = Unbounded(shape=(b, h, a), dtype=f32, device=device)
+            n_all = self.n + self.extras
+            obs["all_costs"] = Unbounded(shape=(b, n_all), dtype=f32, device=device)
+            obs["controls"] = Unbounded(shape=(b, n_all, h, a), dtype=f32, device=device)
         self.observation_spec = Composite(**obs, shape=(b,), device=device)
         self.action_spec = Unbounded(shape=(b, d), dtype=f32, device=device)
         self.reward_spec = Unbounded(shape=(b, 1), device=device)
@@ -179,6 +188,7 @@ class UpdateEnv(EnvBase):
             "costs": torch.nan_to_num(costs[:, self.columns.to(costs.device)], nan=torch.inf),
             "policy_noise": self._noise[rows, t].to(self.device),
             "mix_uniform": self._mix[rows, t].to(self.device),
+            "mix_episode": self._mix_episode.to(self.device),
             "episode": self._episodes.to(self.device),
             "step_count": steps,
         }
@@ -187,6 +197,7 @@ class UpdateEnv(EnvBase):
         if self.spec_.label:
             expert = self.ctrl.update_rule.update(self._mean, self._cov, costs, controls)
             out["expert_mean"], out["expert_cov"] = expert.mean, expert.cov
+            out["all_costs"], out["controls"] = costs, controls
         for key in ("done", "terminated", "truncated"):
             out[key] = plant_td.get(key)
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
@@ -220,12 +231,14 @@ class UpdateEnv(EnvBase):
         self._episodes = self.plant.episode_ids.clone()
         seed = self.spec_.seed
         d = self.horizon * self.action_dim
-        noise, mix = [], []
+        noise, mix, episode_mix = [], [], []
         for e in self._episodes.tolist():
             gen = noise_generator(seed, e)
             noise.append(torch.randn(self.length, d, generator=gen))
             mix.append(torch.rand(self.length, generator=gen))
+            episode_mix.append(torch.rand((), generator=gen))
         self._noise, self._mix = torch.stack(noise), torch.stack(mix)  # (B, T, D), (B, T)
+        self._mix_episode = torch.stack(episode_mix)
         mean, cov = self.ctrl.initial_distribution(b, self.device, torch.float32)
         self._mean, self._cov, self._best = mean, cov, mean.clone()
         return self._observe(plant_td)
@@ -240,7 +253,13 @@ class UpdateEnv(EnvBase):
         high = self.ctrl.dynamics.action_high.to(new_mean)
         applied = torch.maximum(torch.minimum(new_mean[:, 0], high), low)
         costs = torch.where(torch.isfinite(self._costs), self._costs, torch.inf)
-        best_now = self._controls[torch.arange(b), costs.argmin(-1)]
+        idx = costs.argmin(-1)
+        if "use_expert" in tensordict.keys():
+            # The learner keeps the cheapest of the candidates it saw, not the expert's.
+            cols = self.columns.to(costs.device)
+            own = cols[costs[:, cols].argmin(-1)]
+            idx = torch.where(tensordict.get("use_expert").reshape(b), idx, own)
+        best_now = self._controls[torch.arange(b), idx]
         tail = self.ctrl.config.tail
         self._mean = shift_(new_mean, tail, self._fill)
         self._cov = shift_(self._cov, "init" if tail == "zero" else tail, self._init_cov)

@@ -1,0 +1,31 @@
+# PPO fine-tuning of the DAgger learner at M = 2 samples (issue 7; DMPO's recipe, see
+# l2o/trainers/ppo.py). Needs the DAgger run first:
+#   l2o train cartpole_l2o   then   l2o train cartpole_ppo   then   l2o eval cartpole_ppo
+#
+# The policy is the DAgger network (a Gaussian around its gated update, exploration std
+# 0.1 of the mean's input scale); the critic trains alone for the first 2 iterations.
+# Rollouts run in 2 worker processes (TorchRL MultiSyncCollector); the dataset is the
+# same with 1 (collection.backend=local, collection.workers=1) or on Ray
+# (collection.backend=ray).
+include: cartpole.yaml
+train:
+  name: ppo
+  learner_samples: 2
+  init_checkpoint: runs/train_cartpole_l2o/M{num_samples}/final.pt
+  iterations: 30
+  episodes: 16
+  epochs: 4
+  minibatch: 256
+  lr: 3.0e-5
+  critic_lr: 1.0e-3
+  critic_warmup: 2
+  init_std: 0.1
+  reward_scale: 0.01
+  collection: {workers: 2, backend: multiprocess}
+eval:
+  samples: [2]
+  episodes: 30
+  methods:
+    mppi: {}
+    dagger: {tuned: runs/train_cartpole_l2o/learned.yaml}
+    dagger_ppo: {tuned: runs/train_cartpole_ppo/learned.yaml}
