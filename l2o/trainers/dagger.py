@@ -4,7 +4,9 @@ One run trains a learner for each requested sample count M (``learner_samples``)
 
 1. **Bootstrap** (shared by every M): ``bootstrap_episodes`` expert-only episodes from the
    task's training seed, run as batches of environments. The last ``val_fraction`` of them
-   are the held-out validation set, which stays fixed (DAgger rows only ever go to training).
+   are the held-out validation set. With ``validation: bootstrap`` (the paper) it stays
+   fixed and DAgger rows only go to training; with ``aggregate`` the last ``val_fraction``
+   of every iteration's episodes are held out too.
 2. **Iteration 0**: fit the network on the bootstrap training rows (a behaviour-cloning
    start, so the learner of iteration 1 is not random).
 3. **Iterations k = 1..K**: R rollouts as *one* batch of R environments. Every step the
