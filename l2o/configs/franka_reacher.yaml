@@ -3,11 +3,12 @@
 # 5 knots x 7 joints = 35 dimensions are strongly correlated across the high prime bases
 # (the first 16 points all fall below 0.1 there), so every sample pushes the arm the
 # same way. The controller also evaluates the shifted mean and the shifted previous best.
-# Not yet calibrated against the paper's MPPI column: see docs/benchmarks.md (Franka).
+# noise_std 0.03: best at N = 64 and 32 in a short tune (8 validation episodes, grid
+# 0.015-0.1); not calibrated further: see the report of issue 4.
 task: {name: franka_reacher}
 controller:
   horizon: 30
-  noise_std: 0.05
+  noise_std: 0.03
   tail: zero
   include_mean: true
   include_best: true

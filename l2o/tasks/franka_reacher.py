@@ -111,11 +111,11 @@ class FrankaReacherTask(Task):
 
     def controller_defaults(self) -> dict:
         # Small noise: acceleration noise integrates twice over the ~1.95 s look-ahead, so
-        # std 0.05 rad/s^2 already moves the end effector by centimetres at the horizon's
+        # std 0.03 rad/s^2 already moves the end effector by centimetres at the horizon's
         # end; the mean builds up larger accelerations over successive steps.
         return {
             "horizon": 30,
-            "noise_std": 0.05,
+            "noise_std": 0.03,
             "tail": "zero",
             "include_mean": True,
             "include_best": True,
