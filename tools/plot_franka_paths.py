@@ -1,7 +1,7 @@
 """Plot end-effector paths of a few Franka Reacher episodes in 3D (start, goal, path).
 
 Usage: ``python tools/plot_franka_paths.py --samples 64 --episodes 4 --out franka_paths.png``
-(runs the default tuned-or-not MPPI controller of the task against the MuJoCo plant).
+(MPPI from the built-in franka_reacher config, against the MuJoCo plant).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     cls = load("tasks", "franka_reacher")
     task = cls(cls.make_config({"episode_length": args.steps}))
-    ctrl = build_controller({"task": {"name": "franka_reacher"}}, num_samples=args.samples)
+    ctrl = build_controller("franka_reacher", num_samples=args.samples)  # the built-in config
     seed = task.seeds.test if args.seed is None else args.seed
     episode, _ = run_episodes(ctrl, task, args.episodes, seed, record=("ee_pos", "goal"))
     ee = episode["record"]["ee_pos"]  # (B, T + 1, 3)
