@@ -1,6 +1,6 @@
 # Behaviour-cloning contrast to cartpole_l2o.yaml: the same expert, network and training
 # budget per fit, but expert-only data -- as many episodes as the DAgger run collects in
-# all (192 bootstrap + 10 x 32 = 512), fitted once with the same total Adam steps (11 x 600).
+# all (192 bootstrap + 10 x 32 = 512), fitted once with the same total Adam steps (11 x 2000).
 # The paper reports this fails from covariate shift.  l2o train cartpole_bc
 include: cartpole.yaml
 train:
@@ -10,8 +10,8 @@ train:
   bootstrap_episodes: 512
   val_fraction: 0.047
   rollout_batch: 96
-  epochs: 140
-  max_steps: 6600
+  epochs: 400
+  max_steps: 22000
   batch_size: 256
   lr: 1.0e-3
   learner: {name: learned, hidden: 512, dropout: 0.1, cost_norm: minmax}

@@ -13,8 +13,10 @@
 #   20 iterations x 128 rollouts, beta 0.8^k -> 10 x 32, beta 0.7^k: the schedule still
 #     ends with the learner acting in 97 % of the steps (0.7^10 = 0.03; the paper's ends
 #     at 0.8^20 = 0.01), which is where the covariate-shift correction happens.
-#   1000 epochs at batch 8 -> at most 600 Adam steps at batch 256 per iteration: batch 8
-#     is ~100x slower per row on a CPU; the validation-best network is kept anyway.
+#   1000 epochs at batch 8 -> at most 2000 Adam steps at batch 256 per iteration: batch 8
+#     is ~100x slower per row on a CPU; the validation-best network is kept anyway. With
+#     600 steps the M = 4 learner was undertrained (30 % on the validation episodes;
+#     2000 steps: 66.7 %, tuned MPPI at 4 samples: 73.3 %).
 #   hidden 1024 -> 512: a quarter of the FLOPs per step; same depth, dropout and gates.
 #   cost input: each step's costs min-max scaled to [0, 1] plus the log lowest cost,
 #     instead of the paper's dataset standardisation: Cartpole's total costs span three
@@ -43,7 +45,7 @@ train:
   mixing: step
   validation: aggregate
   epochs: 20
-  max_steps: 600
+  max_steps: 2000
   batch_size: 256
   lr: 1.0e-3
   learner: {name: learned, hidden: 512, dropout: 0.1, cost_norm: minmax}
