@@ -197,3 +197,16 @@ def test_dagger_rows_through_collectors_are_daggers(tmp_path):
     mixed = parallel.collect(4, 3000, 2, 0.5, learner, 2, gen)
     share = mixed.get("use_expert").float().mean()
     assert 0.3 < share < 0.7
+
+
+def test_dagger_parallel_trains_end_to_end(tmp_path):
+    """``dagger_parallel`` runs DAgger's whole pipeline (bootstrap, iterations, fits)."""
+    from l2o.trainers.dagger_parallel import ParallelDAggerTrainer
+
+    cfg = experiment_config(DAGGER)
+    config = ParallelDAggerTrainer.make_config({**DAGGER_TRAIN, "epochs": 2})
+    final = ParallelDAggerTrainer(config, cfg, tmp_path).fit()
+    assert final.is_file()
+    history = torch.load(tmp_path / "M2" / "checkpoint.pt", weights_only=False)["history"]
+    assert [r["iteration"] for r in history] == [0, 1]
+    assert history[1]["new_rows"] == 3 * 20  # 3 rollouts of 20 steps
