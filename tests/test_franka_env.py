@@ -81,6 +81,10 @@ def test_success_and_metrics_from_a_record(task):
     pose, _ = FrankaDynamics().forward_kinematics(q_far[None])
     record.set("goal", pose[:, None, :3].expand(b, t + 1, 3).clone())
     assert task.success(episode).all()
+    # reaching the goal at one step is a success even if the arm moves on afterwards
+    states[:, 2:, 0] += 0.5  # rotate the base joint away after step 1
+    assert task.success(episode).all()
+    assert (task.final_distance(episode) > 0.1).all()
 
 
 def test_closed_loop_runs(task):

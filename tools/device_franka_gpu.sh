@@ -9,5 +9,8 @@ export PYTHONPATH=/tmp/site:/tmp/site2:$PWD
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee $OUT/gpu.txt
 python3 -c "import torch, warp, tensordict, torchrl; print('torch', torch.__version__, 'warp', warp.config.version, 'tensordict', tensordict.__version__, 'torchrl', torchrl.__version__)" 2>&1 | tail -2 | tee -a $OUT/gpu.txt
 python3 -m pytest -q -p no:cacheprovider -m gpu tests/test_franka_rollout.py -rs 2>&1 | tail -8 | tee $OUT/gpu_tests.txt
-python3 -m l2o.bench.franka --device cuda --mode kernel --peer-max 1000000 --out $OUT/bench_gpu_kernel.json 2>&1 | grep -v "^Module\|^Warp\|^   " | tee $OUT/bench_gpu_kernel.txt
-python3 -m l2o.bench.franka --device cuda --mode controller --peer-max 1000000 --out $OUT/bench_gpu_controller.json 2>&1 | grep -v "^Module\|^Warp\|^   " | tail -20 | tee $OUT/bench_gpu_controller.txt
+for mode in rollout kernel controller; do
+  python3 -m l2o.bench.franka --device cuda --mode $mode --reps ${REPS:-100} --peer-max 1000000 \
+    --out $OUT/bench_gpu_$mode.json 2>&1 | grep -v "^Module\|^Warp\|Kernel cache\|/root/.cache\|CUDA Toolkit\|Devices:\|\"cpu\"\|\"cuda:0\"" \
+    | tee $OUT/bench_gpu_$mode.txt
+done

@@ -1,4 +1,4 @@
-"""Franka Reacher (the paper's second task), frozen as version ``franka_reacher-v1``.
+"""Franka Reacher (the paper's second task), frozen as version ``franka_reacher-v2``.
 
 * Plant: the packaged Panda in MuJoCo (:class:`l2o.envs.franka_mujoco.FrankaMujocoEnv`),
   servoing the integrated acceleration command; control period 0.02 s, MuJoCo step
@@ -13,8 +13,10 @@
   redrawn unless the goal is at least ``min_height`` = 0.15 m above the floor, at least
   ``min_radius`` = 0.3 m from the base's axis and at least ``min_travel`` = 0.1 m from the
   start's end effector.
-* Success: the end effector within ``success_distance`` = 0.02 m of the goal at the
-  episode's last step.
+* Success: the end effector reaches the goal, i.e. comes within ``success_distance`` =
+  0.02 m of it at some step of the episode (the paper: "success = end effector reaches the
+  goal"). The distance at the last step is reported as the metric ``final_distance``.
+  (v1, never evaluated, judged the last step only.)
 * Seeds: test 1100, validation 2100, training 3100 (+ iteration).
 
 The cost weights (Config defaults of the Franka cost terms) and the controller defaults
@@ -83,7 +85,7 @@ class FrankaReacherConfig:
     min_travel: float = 0.1
     """Goals lie at least this far from the start's end-effector position, m."""
     success_distance: float = 0.02
-    """Success: end effector within this distance of the goal at the last step, m."""
+    """Success: the end effector comes within this distance of the goal at some step, m."""
 
 
 class FrankaReacherTask(Task):
@@ -91,7 +93,7 @@ class FrankaReacherTask(Task):
 
     Config = FrankaReacherConfig
     name = "franka_reacher"
-    version = "franka_reacher-v1"
+    version = "franka_reacher-v2"
     state_key = "state"
     context_keys = ("goal", "goal_quat")
 
@@ -197,14 +199,19 @@ class FrankaReacherTask(Task):
         b = episode.batch_size[0]
         return self.goals(self._last_env_seed, b).to(episode.get("state").device)
 
+    def distances(self, episode: TensorDictBase) -> torch.Tensor:
+        """(B, T + 1) end-effector distance to the goal at every recorded state, m."""
+        q = episode.get("state")[:, :, :7].double().cpu()
+        pos, _ = self._fk64(q)
+        goal = self._goals_of(episode).double().cpu()
+        return (pos - goal[:, None]).norm(dim=-1)
+
     def final_distance(self, episode: TensorDictBase) -> torch.Tensor:
         """(B,) end-effector distance to the goal at the last step, m."""
-        q = episode.get("state")[:, -1, :7].double()
-        pos, _ = self._fk64(q.cpu())
-        return (pos - self._goals_of(episode).double().cpu()).norm(dim=-1)
+        return self.distances(episode)[:, -1]
 
     def success(self, episode: TensorDictBase) -> torch.Tensor:
-        return self.final_distance(episode) < self.config.success_distance
+        return (self.distances(episode) < self.config.success_distance).any(-1)
 
     def metrics(self, episode: TensorDictBase) -> dict[str, torch.Tensor]:
         """``path_length`` (m, end-effector path), ``final_distance`` (m) and
