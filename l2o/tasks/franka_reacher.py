@@ -19,9 +19,10 @@
   (v1, never evaluated, judged the last step only.)
 * Seeds: test 1100, validation 2100, training 3100 (+ iteration).
 
-The cost weights (Config defaults of the Franka cost terms) and the controller defaults
-(:meth:`FrankaReacherTask.controller_defaults`) have not been calibrated against the
-paper's MPPI column yet (``l2o tune``/``l2o eval``): see docs/benchmarks.md and the issue.
+Calibration: MPPI tuned per sample count with ``l2o tune franka_reacher`` (per-N noise and
+temperature in ``l2o/configs/tuned/franka_reacher.yaml``); on the 30 test episodes it
+reaches 100 / 96.67 / 40 / 0 / 6.67 / 0 % at N = 64 / 32 / 16 / 8 / 4 / 2 (paper's MPPI: 100
+/ 90 / 63.33 / 20 / 10 / 3.33): within 20 points except at N = 16 (docs/benchmarks.md).
 """
 
 from __future__ import annotations
