@@ -115,7 +115,7 @@ CAPSULES = {
 KP = [4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0]
 KV = [450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0]
 ARMATURE = 0.1
-# The MPC model's default acceleration bound (STORM's), below the hardware's DDQ_MAX.
+# Franka's ready pose (the reacher's start; STORM's retract pose).
 READY = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 
 
