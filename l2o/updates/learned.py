@@ -413,6 +413,17 @@ class LearnedUpdate(UpdateRule):
 
     def _update(self, mean, cov, costs, samples, state):
         k = self.net.spec.sequence_inputs
+        dtype = self.net.mean_loc.dtype
+        if mean.dtype != dtype:  # e.g. a float64 controller around a float32 network
+            new_mean, new_cov = self.net(
+                mean.to(dtype),
+                cov.to(dtype),
+                costs.to(dtype),
+                samples[:, -k:].to(dtype) if k else None,
+            )
+            # A fixed covariance passes through untouched (no float32 round trip).
+            new_cov = new_cov.to(cov.dtype) if self.net.spec.learn_cov else cov
+            return new_mean.to(mean.dtype), new_cov, state
         new_mean, new_cov = self.net(mean, cov, costs, samples[:, -k:] if k else None)
         return new_mean, new_cov, state
 
