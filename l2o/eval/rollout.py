@@ -31,7 +31,8 @@ def run_episodes(
         seed: episode seed (the task's test or validation seed).
         device: torch device of the plant and controller.
         progress: called with 1 after every control step (e.g. a tqdm ``update``).
-        record: extra observation keys to keep per step, besides ``state``.
+        record: extra observation keys to keep per step, besides ``state`` and the task's
+            ``context_keys`` (always kept, so ``task.success`` can read e.g. the goal).
 
     Returns:
         the episode record, batch (B, T): ``state`` (B, T + 1, S) with the initial state
@@ -45,6 +46,7 @@ def run_episodes(
     td = env.reset()
     controller.reset(td)
     states, actions, nonfinite, rewards = [td.get(task.state_key)], [], [], []
+    record = tuple(k for k in dict.fromkeys((*task.context_keys, *record)) if k != task.state_key)
     extras = {key: [td.get(key)] for key in record}
     step_time = 0.0
     for t in range(task.episode_length):
