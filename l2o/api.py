@@ -123,6 +123,11 @@ def experiment_config(source, overrides=()) -> ExperimentConfig:
     defaults = {
         k: v for k, v in to_dict(ExperimentConfig()).items() if k in ("task", "sampler", "update")
     }
+    if "sampler" not in raw:
+        task_spec = raw.get("task", defaults["task"])
+        task_cls, _ = resolve("tasks", task_spec, "task")
+        if getattr(task_cls, "default_sampler", None) is not None:
+            defaults["sampler"] = copy.deepcopy(task_cls.default_sampler)
     raw = apply_overrides(merge(defaults, raw), list(overrides))
     config = build(ExperimentConfig, raw)
     validate(config)

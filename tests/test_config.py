@@ -280,3 +280,13 @@ def test_cost_terms_from_the_config_are_weighted():
     # And the effort term is what it says: sum u^2 + smoothness * sum (du)^2.
     manual = actions.pow(2).sum((-1, -2)) + actions.diff(dim=2).pow(2).sum((-1, -2))
     torch.testing.assert_close(effort.total(states, actions), manual)
+
+
+def test_a_task_can_supply_the_default_sampler():
+    from l2o.api import experiment_config
+
+    franka = experiment_config({"task": {"name": "franka_reacher"}})
+    assert franka.sampler["base"] == {"name": "halton", "scramble": True}
+    # A config that names a sampler keeps it.
+    chosen = experiment_config({"task": {"name": "franka_reacher"}, "sampler": {"name": "sobol"}})
+    assert chosen.sampler == {"name": "sobol"}

@@ -44,6 +44,9 @@ class Task(Component):
     version: ClassVar[str] = ""
     state_key: ClassVar[str] = "state"
     context_keys: ClassVar[tuple[str, ...]] = ()
+    #: Sampler spec used when a config names none (None: the library's default, Halton
+    #: knots through a cubic B-spline).
+    default_sampler: ClassVar[dict[str, Any] | None] = None
 
     def __init__(self, config):
         self.config = config

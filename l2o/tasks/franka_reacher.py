@@ -112,6 +112,15 @@ class FrankaReacherTask(Task):
     def seeds(self) -> Seeds:
         return Seeds(test=1100, validation=2100, train=3100)
 
+    # Scrambled: unscrambled Halton points in 5 knots x 7 joints = 35 dimensions are
+    # strongly correlated across the high prime bases (every sample pushes the same way).
+    default_sampler = {
+        "name": "bspline",
+        "num_knots": 5,
+        "degree": 3,
+        "base": {"name": "halton", "scramble": True},
+    }
+
     def controller_defaults(self) -> dict:
         # Small noise: acceleration noise integrates twice over the ~1.95 s look-ahead, so
         # std 0.03 rad/s^2 already moves the end effector by centimetres at the horizon's
