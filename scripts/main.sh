@@ -10,4 +10,4 @@ python3 -m venv .venv
 python -m pip install -q --upgrade pip
 python -m pip install -q -c constraints.txt -e ".[franka]"
 l2o --threads 2 train cartpole_l2o "$@"
-l2o eval cartpole_l2o
+l2o eval cartpole_l2o --methods mppi,l2o

@@ -60,6 +60,6 @@ eval:
   samples: [8, 4, 2]
   episodes: 30
   methods:
-    mppi: {tuned: runs/tune_cartpole/tuned.yaml}
+    mppi: {}  # the shipped tuned parameters (eval.tuned of cartpole.yaml)
     l2o: {tuned: runs/train_cartpole_l2o/learned.yaml}
     bc: {tuned: runs/train_cartpole_bc/learned.yaml}

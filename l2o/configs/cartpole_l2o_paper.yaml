@@ -23,5 +23,5 @@ eval:
   samples: [8, 4, 2]
   episodes: 30
   methods:
-    mppi: {tuned: runs/tune_cartpole/tuned.yaml}
+    mppi: {}
     l2o: {tuned: runs/train_cartpole_l2o_paper/learned.yaml}
