@@ -315,6 +315,9 @@ class DAggerTrainer(Trainer):
         td = env.reset()
         ctrl.reset(td)
         states = [td.get(task.state_key)]
+        # The task's context (goal, obstacles) stays fixed within an episode: keep it for
+        # task.success, which may read it from the record (as after run_episodes).
+        context = {k: td.get(k) for k in task.context_keys}
         b = num_episodes
         cols = self.learner_columns(m).to(self.device) if m is not None else None
         mixing = getattr(self.config, "mixing", "step")
@@ -406,7 +409,16 @@ class DAggerTrainer(Trainer):
         )
         data.set("episode", (first_episode + arange)[:, None].expand(b, len(rows)).cpu().clone())
         data.set("step", torch.arange(len(rows))[None].expand(b, len(rows)).clone())
+        steps = len(states)
         record = TensorDict({"state": torch.stack(states, 1)}, batch_size=[b])
+        if context:
+            record.set(
+                "record",
+                TensorDict(
+                    {k: v[:, None].expand(b, steps, *v.shape[1:]) for k, v in context.items()},
+                    batch_size=[b, steps],
+                ),
+            )
         self.last_success = float(task.success(record).float().mean())
         return data.reshape(-1).cpu()
 
