@@ -198,17 +198,28 @@ class MPCController(TensorDictModuleBase):
         return self.sampler.sample_batch(batch_size, device=device, dtype=dtype)
 
     def sample_controls(
-        self, mean: torch.Tensor, cov: torch.Tensor, eps: torch.Tensor | None = None
+        self,
+        mean: torch.Tensor,
+        cov: torch.Tensor,
+        eps: torch.Tensor | None = None,
+        bounds: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> torch.Tensor:
-        """U = clip(mean + sqrt(cov) * eps): mean, cov (B, H, A) -> (B, N, H, A)."""
+        """U = clip(mean + sqrt(cov) * eps): mean, cov (B, H, A) -> (B, N, H, A).
+
+        ``bounds`` = (low, high), each (A,) on the mean's device and dtype (default: the
+        model's bounds, converted on every call).
+        """
         if eps is None:
             eps = self.perturbations(mean.shape[0], mean.device, mean.dtype)
         controls = mean[:, None] + cov.sqrt()[:, None] * eps
         if self.config.clip_samples:
-            low = self.dynamics.action_low.to(mean)
-            high = self.dynamics.action_high.to(mean)
+            low, high = bounds if bounds is not None else self._bounds(mean)
             controls = torch.maximum(torch.minimum(controls, high), low)
         return controls
+
+    def _bounds(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The model's (low, high) control bounds, each (A,), on ``like``'s device/dtype."""
+        return self.dynamics.action_low.to(like), self.dynamics.action_high.to(like)
 
     def candidates(self, controls: torch.Tensor, mean: torch.Tensor, best: torch.Tensor):
         """Append the optional extra candidates: (B, N, H, A) -> (B, N', H, A)."""
@@ -231,38 +242,116 @@ class MPCController(TensorDictModuleBase):
             return None
         return tensordict.select(*self.context_keys)
 
-    def first_action(self, mean, cov, controls, costs) -> torch.Tensor:
-        """The applied action, (B, A), per ``config.action``."""
+    def action_noise(self, batch_size: int, device, dtype) -> torch.Tensor:
+        """Standard-normal draw for ``action: sample``, (B, A), from the controller's own
+        (CPU) generator, then moved to ``device``."""
+        noise = torch.randn(
+            (batch_size, self.action_dim), generator=self._action_generator, dtype=dtype
+        )
+        return noise.to(device)
+
+    def first_action(
+        self,
+        mean,
+        cov,
+        controls,
+        costs,
+        noise: torch.Tensor | None = None,
+        bounds: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> torch.Tensor:
+        """The applied action, (B, A), per ``config.action``.
+
+        ``noise`` (B, A) is the standard-normal draw of ``action: sample`` (default: drawn
+        here with :meth:`action_noise`); ``bounds`` as in :meth:`sample_controls`.
+        """
         if self.config.action == "mean":
             return mean[:, 0]
         if self.config.action == "best":
             idx = _finite_argmin(costs)
-            return controls[torch.arange(controls.shape[0]), idx, 0]
-        noise = torch.randn(
-            mean[:, 0].shape, generator=self._action_generator, dtype=mean.dtype
-        ).to(mean.device)
+            return controls[torch.arange(controls.shape[0], device=controls.device), idx, 0]
+        if noise is None:
+            noise = self.action_noise(mean.shape[0], mean.device, mean.dtype)
         action = mean[:, 0] + cov[:, 0].sqrt() * noise
-        low, high = self.dynamics.action_low.to(mean), self.dynamics.action_high.to(mean)
+        low, high = bounds if bounds is not None else self._bounds(mean)
         return torch.maximum(torch.minimum(action, high), low)
+
+    def step_constants(self, device, dtype) -> dict[str, torch.Tensor]:
+        """The per-step constants of :meth:`_step` on ``device``/``dtype``: the model's
+        control bounds ``low``/``high`` (A,), the tail fill ``fill`` (A,) and the initial
+        variance ``init_cov`` (A,). Built from the configs on each call (host work: a CUDA
+        graph holds them as static tensors instead)."""
+        like = torch.empty(0, device=device, dtype=dtype)
+        low, high = self._bounds(like)
+        return {
+            "low": low,
+            "high": high,
+            "fill": self._per_action(self.config.init_mean, device, dtype),
+            "init_cov": self._per_action(self.config.noise_std, device, dtype) ** 2,
+        }
 
     # -- one control step ---------------------------------------------------------------
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """One MPC step on a (B,) TensorDict holding the state (and context, and "mpc")."""
         if "mpc" not in tensordict.keys():
             self.reset(tensordict)
-        state = tensordict.get(self.state_key)
         mpc = tensordict.get("mpc")
-        mean, cov, best = mpc.get("mean"), mpc.get("cov"), mpc.get("best")
-        controls = self.candidates(self.sample_controls(mean, cov), mean, best)
-        costs = self.evaluate(state, controls, self.context(tensordict))
-        result = self.update_rule.update(mean, cov, costs, controls, mpc.get("update_state", None))
-        action = self.first_action(result.mean, result.cov, controls, costs)
+        out = self._step(
+            tensordict.get(self.state_key),
+            self.context(tensordict),
+            mpc.get("mean"),
+            mpc.get("cov"),
+            mpc.get("best"),
+            mpc.get("update_state", None),
+        )
+        action = out.pop("action")
+        tensordict.set("mpc", TensorDict(out, batch_size=tensordict.batch_size))
+        tensordict.set("action", action)
+        return tensordict
+
+    def _step(
+        self,
+        state: torch.Tensor,
+        context: TensorDictBase | None,
+        mean: torch.Tensor,
+        cov: torch.Tensor,
+        best: torch.Tensor,
+        update_state: TensorDictBase | None = None,
+        eps: torch.Tensor | None = None,
+        noise: torch.Tensor | None = None,
+        constants: dict[str, torch.Tensor] | None = None,
+    ) -> dict:
+        """One MPC step on plain tensors, the whole of :meth:`forward`'s tensor work.
+
+        No host synchronisation when ``eps``, ``noise`` (for ``action: sample``) and
+        ``constants`` are given, so :class:`~l2o.cuda_graph.CudaGraphController` captures
+        it in one CUDA graph; left out, they are made here exactly as :meth:`forward` does.
+
+        Args:
+            state: (B, S) model states.
+            context: the cost's (B,) TensorDict, or None.
+            mean, cov, best: (B, H, A) the shifted warm start and previous best.
+            update_state: the update rule's (B,) recurrent state, or None.
+            eps: perturbations, (N, H, A) or (B, N, H, A) (default :meth:`perturbations`).
+            noise: (B, A) standard-normal draw of ``action: sample`` (default
+                :meth:`action_noise`; unused for the other actions).
+            constants: :meth:`step_constants` (default: built now).
+        Returns:
+            ``action`` (B, A) and the new ``"mpc"`` entries: ``mean``, ``cov``, ``best``
+            (B, H, A) shifted, ``plan`` (B, H, A), ``costs`` (B, N'), ``all_nonfinite``
+            (B,) bool, and ``update_state`` / ``samples`` (B, N', H, A) when present.
+        """
+        c = constants if constants is not None else self.step_constants(mean.device, mean.dtype)
+        bounds = (c["low"], c["high"])
+        controls = self.candidates(self.sample_controls(mean, cov, eps, bounds), mean, best)
+        costs = self.evaluate(state, controls, context)
+        result = self.update_rule.update(mean, cov, costs, controls, update_state)
+        action = self.first_action(result.mean, result.cov, controls, costs, noise, bounds)
         idx = _finite_argmin(costs)
         best_now = controls[torch.arange(controls.shape[0], device=controls.device), idx]
         tail = self.config.tail
-        fill = self._per_action(self.config.init_mean, mean.device, mean.dtype)
-        init_cov = self._per_action(self.config.noise_std, mean.device, mean.dtype) ** 2
+        fill, init_cov = c["fill"], c["init_cov"]
         new = {
+            "action": action,
             "mean": shift(result.mean, tail, fill),
             "cov": shift(result.cov, "init" if tail == "zero" else tail, init_cov),
             "best": shift(best_now, tail, fill),
@@ -274,6 +363,11 @@ class MPCController(TensorDictModuleBase):
             new["update_state"] = result.state
         if self.config.record_samples:
             new["samples"] = controls
-        tensordict.set("mpc", TensorDict(new, batch_size=tensordict.batch_size))
-        tensordict.set("action", action)
-        return tensordict
+        return new
+
+    def cuda_graph(self, **kwargs):
+        """This controller with its step captured in one CUDA graph and replayed
+        (:class:`~l2o.cuda_graph.CudaGraphController`; keyword arguments go to it)."""
+        from l2o.cuda_graph import CudaGraphController
+
+        return CudaGraphController(self, **kwargs)

@@ -11,7 +11,13 @@ environments together (median of ``--reps`` steps after ``--warmup``):
   step in plain torch around the same ``rollout_cost`` (fixed Gaussian perturbations,
   clamp, fused rollout + cost, softmax weights, weighted mean, shift);
 * ``rollout`` mode: ``rollout_cost`` alone (the fused rollout and costs of all B x N
-  samples), i.e. the model's share of a step.
+  samples), i.e. the model's share of a step;
+* ``graph`` mode (CUDA only): the same controller as ``controller`` mode (model
+  ``franka``) with its whole step captured in one CUDA graph
+  (:class:`~l2o.cuda_graph.CudaGraphController`), timed as a drop-in TensorDict module
+  (inputs copied in, outputs copied out), without the output copies
+  (``clone_outputs=False``), and as the bare graph replay; its peer is the eager
+  controller step with the same model (not the torch reference).
 
 The torch peer is skipped where B x N exceeds ``--peer-max`` (it takes minutes per step
 there on a CPU). Throughput is reported as state-steps per second, B N H / step time.
@@ -36,8 +42,9 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", default="1,128", help="environment batch sizes B")
     p.add_argument("--horizon", type=int, default=30, help="H")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
-    p.add_argument("--mode", choices=["auto", "controller", "kernel", "rollout"], default="auto",
-                   help="whole controller step, or a minimal torch MPPI step (no tensordict)")  # fmt: skip
+    p.add_argument("--mode", choices=["auto", "controller", "kernel", "rollout", "graph"],
+                   default="auto", help="whole controller step, a minimal torch MPPI step (no "
+                   "tensordict), the rollout alone, or the controller step as one CUDA graph")  # fmt: skip
     p.add_argument("--reps", type=int, default=20, help="timed steps per cell")
     p.add_argument("--warmup", type=int, default=3, help="untimed steps per cell")
     p.add_argument("--peer-max", type=int, default=4096,
@@ -84,6 +91,17 @@ def _problem(b: int, device):
 
 
 def time_controller(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+    controller, td = _franka_controller(backend, n, b, h, device)
+
+    def step():
+        controller(td)
+
+    with torch.no_grad():
+        return _median_step(step, reps, warmup, device)
+
+
+def _franka_controller(backend: str, n: int, b: int, h: int, device):
+    """The Franka Reacher's controller and a (B,) TensorDict of start states and goals."""
     from l2o.api import build_controller
 
     config = {
@@ -98,13 +116,64 @@ def time_controller(backend: str, n: int, b: int, h: int, device, reps: int, war
     td.set("state", state)
     td.set("goal", goal)
     td.set("goal_quat", torch.tensor([[0.0, 1.0, 0.0, 0.0]]).expand(b, 4).clone())
-    td = td.to(device)
+    return controller, td.to(device)
 
-    def step():
-        controller(td)
 
+def time_graph(n: int, b: int, h: int, device, reps: int, warmup: int) -> dict:
+    """Graph mode's four timings of one cell (seconds per step, medians): ``graph`` the
+    graphed controller as a drop-in module, ``graph_cpu`` its process CPU time,
+    ``noclone`` the same without output copies, ``replay`` the bare graph replay, and
+    ``eager`` the eager controller step (same model, same inputs)."""
+    from l2o.cuda_graph import CudaGraphController
+
+    controller, td = _franka_controller("franka", n, b, h, device)
+    graphed = CudaGraphController(controller)
+    noclone = CudaGraphController(controller, clone_outputs=False)
+    tds = {name: td.clone() for name in ("eager", "graph", "noclone")}
+    out = {}
     with torch.no_grad():
-        return _median_step(step, reps, warmup, device)
+        out["eager"] = _median_step(lambda: controller(tds["eager"]), reps, warmup, device)
+        out["graph"] = _median_step(lambda: graphed(tds["graph"]), reps, warmup, device)
+        out["graph_cpu"] = _LAST_CPU[0]
+        out["noclone"] = _median_step(lambda: noclone(tds["noclone"]), reps, warmup, device)
+        (g,) = graphed._graphs.values()
+        out["replay"] = _median_step(g.replay, reps, warmup, device)
+    return out
+
+
+def run_graph(args, device, samples, batches) -> list[dict]:
+    """Graph mode's table (see :func:`time_graph`)."""
+    h = args.horizon
+    logger.info("Franka MPC step, H=%d, graph mode, device %s (%s)", h, device, _machine(device))
+    logger.info(
+        f"{'B':>5} {'N':>5} {'graph ms':>9} {'(cpu ms)':>9} {'noclone':>8} {'replay':>8} "
+        f"{'eager ms':>9} {'speed-up':>8} {'graph Gstate/s':>15}"
+    )
+    rows = []
+    for b in batches:
+        for n in samples:
+            reps = max(3, args.reps if b * n <= 8192 else args.reps // 4)
+            t = time_graph(n, b, h, device, reps, args.warmup)
+            row = {
+                "B": b,
+                "N": n,
+                "H": h,
+                "graph_ms": 1e3 * t["graph"],
+                "graph_cpu_ms": 1e3 * t["graph_cpu"],
+                "graph_noclone_ms": 1e3 * t["noclone"],
+                "replay_ms": 1e3 * t["replay"],
+                "eager_ms": 1e3 * t["eager"],
+                "speedup_vs_eager": t["eager"] / t["graph"],
+                "graph_state_steps_per_s": b * n * h / t["graph"],
+            }
+            rows.append(row)
+            logger.info(
+                f"{b:>5} {n:>5} {row['graph_ms']:>9.3f} {row['graph_cpu_ms']:>9.3f} "
+                f"{row['graph_noclone_ms']:>8.3f} {row['replay_ms']:>8.3f} "
+                f"{row['eager_ms']:>9.3f} {row['speedup_vs_eager']:>7.1f}x "
+                f"{row['graph_state_steps_per_s'] / 1e9:>15.4f}"
+            )
+    return rows
 
 
 def time_kernel(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
@@ -173,9 +242,14 @@ def run(args) -> int:
             mode = "controller"
         except ImportError:
             mode = "kernel"
-    timer = {"controller": time_controller, "kernel": time_kernel, "rollout": time_rollout}[mode]
     samples = [int(v) for v in str(args.samples).split(",")]
     batches = [int(v) for v in str(args.batch).split(",")]
+    if mode == "graph":
+        if device.type != "cuda":
+            logger.error("--mode graph needs a CUDA device (--device cuda), got %s", device)
+            return 1
+        return _finish(args, mode, device, run_graph(args, device, samples, batches))
+    timer = {"controller": time_controller, "kernel": time_kernel, "rollout": time_rollout}[mode]
     h = args.horizon
     rows = []
     header = (
@@ -209,6 +283,10 @@ def run(args) -> int:
                 f"{b:>5} {n:>5} {1e3 * warp_s:>9.3f} {1e3 * warp_cpu_s:>9.3f} {t:>10} {s:>8} "
                 f"{b * n * h / warp_s / 1e9:>14.4f}"
             )
+    return _finish(args, mode, device, rows)
+
+
+def _finish(args, mode: str, device: torch.device, rows: list[dict]) -> int:
     result = {
         "benchmark": "franka",
         "mode": mode,

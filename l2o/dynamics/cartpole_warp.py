@@ -156,5 +156,17 @@ def rollout_cost(
         ],
         outputs=[wp.from_torch(costs, **ctype), wp.from_torch(states, dtype=wp.vec4, **ctype)],
         device=wp.device_from_torch(device),
+        stream=_torch_stream(device),
     )
     return costs, (states if return_states else None)
+
+
+def _torch_stream(device: torch.device):
+    """On CUDA, the Warp stream wrapping torch's current stream (None on CPU): the launch
+    is then ordered with the caller's torch work, and inside a torch CUDA graph capture it
+    is captured on the capturing stream (Warp's own stream would not be)."""
+    if torch.device(device).type != "cuda":
+        return None
+    from l2o.cuda_graph import warp_stream
+
+    return warp_stream(device)

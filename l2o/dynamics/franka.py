@@ -7,7 +7,9 @@ STORM's schedule (``uniform_steps`` steps of ``dt``, then the rest rising linear
 
 * :class:`FrankaDynamics` (``franka``): one Warp kernel per MPC step, one thread per
   (environment, sample) fusing the whole horizon, CPU or CUDA, sharing memory with torch
-  (``wp.from_torch``); on CUDA the launch is captured once in a CUDA graph per shape.
+  (``wp.from_torch``); on CUDA the launch is captured once in a CUDA graph per shape
+  (inside a caller's torch CUDA graph capture it is launched directly on the capturing
+  stream instead).
   Given the Franka cost terms (:mod:`l2o.costs.franka`), :meth:`FrankaDynamics.rollout_cost`
   evaluates them in the same kernel; any other cost takes the generic path (states, then
   ``cost.total``).
@@ -275,7 +277,11 @@ class FrankaDynamics(_FrankaBase):
         if use_rot and goal_quat is None:
             raise KeyError("an orientation weight needs context['goal_quat'] (B, 4)")
         b, n = actions.shape[:2]
-        if actions.is_cuda and self.config.cuda_graph:
+        # A Warp graph cannot be launched on a stream that torch is capturing (the caller's
+        # own CUDA graph, e.g. l2o.cuda_graph): there, launch the kernel itself on torch's
+        # capturing stream, so it becomes a node of the caller's graph.
+        capturing = actions.is_cuda and torch.cuda.is_current_stream_capturing()
+        if actions.is_cuda and self.config.cuda_graph and not capturing:
             return self._graph_launch(state, actions, goal, goal_quat, params)
         out = torch.empty(b, n, device=actions.device, dtype=torch.float32)
         self._launch(state, actions, goal, goal_quat, params, None, out)
@@ -292,8 +298,12 @@ class FrankaDynamics(_FrankaBase):
         compute_cost = cost_out is not None
         use_rot = goal_quat is not None
 
+        keep = []  # converted copies must outlive the launch (a descriptor holds no reference)
+
         def arr(t):  # a bare descriptor: cheaper to build and pass than a wp.array
-            return wp.from_torch(t.to(f32).contiguous(), return_ctype=True)
+            t = t.to(f32).contiguous()
+            keep.append(t)
+            return wp.from_torch(t, return_ctype=True)
 
         wp.launch(
             self._k.rollout_kernel,
@@ -393,9 +403,10 @@ def _wp_device(device: torch.device) -> str:
 
 
 def _wp_stream(device: torch.device):
-    """Warp stream wrapping torch's current stream (so no cross-stream sync is needed)."""
+    """Warp stream wrapping torch's current stream (so no cross-stream sync is needed; under
+    a torch CUDA graph capture it is the capturing stream, so the launch is captured)."""
     if torch.device(device).type != "cuda":
         return None
-    import warp as wp
+    from l2o.cuda_graph import warp_stream
 
-    return wp.stream_from_torch(torch.cuda.current_stream(device))
+    return warp_stream(device)
