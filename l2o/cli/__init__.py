@@ -20,6 +20,8 @@ COMMANDS = [
     "l2o.cli.tune_cmd",
     "l2o.cli.train_cmd",
     "l2o.cli.bench_cmd",
+    "l2o.cli.report_cmd",
+    "l2o.cli.plot_cmd",
     "l2o.cli.plugins_cmd",
 ]
 

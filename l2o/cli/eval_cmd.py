@@ -61,11 +61,14 @@ def run(args) -> int:
                 f"--methods: unknown method {unknown[0]!r}; config has {', '.join(methods)}"
             )
         config.eval["methods"] = {m: methods[m] for m in wanted}
-    command = "l2o eval " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    command = "l2o " + shlex.join(sys.argv[1:])  # global options (--threads) included
     results = evaluate(config, config_dir(args.config), not args.no_progress, command)
+    results["config"] = args.config
     out = Path(args.out or Path(config.output_dir) / f"eval_{results['task']}")
     paths = write_all(results, out)
     print(table(results))
     print(provenance(results))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
+    if len({r["method"] for r in results["rows"]}) > 1:
+        print(f"Table 2 (trajectory statistics): l2o report table2 {out}")
     return 0

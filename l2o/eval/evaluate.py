@@ -36,7 +36,9 @@ class EvalConfig:
     """Which frozen seed: "test" or "validation"."""
     methods: dict = field(default_factory=lambda: {"mppi": {}})
     """Method name -> config overrides (e.g. ``{update: {name: learned, checkpoint: ...}}``).
-    A method's ``tuned`` key names a YAML file from ``l2o tune`` with per-N overrides."""
+    A method's ``tuned`` key names a YAML file from ``l2o tune`` with per-N overrides; its
+    optional ``samples`` key (a list) runs it only at those of ``samples`` (e.g. the counts
+    a learner was trained for)."""
     tuned: str | None = None
     """Default ``tuned`` file for methods that name none (relative to the config file)."""
 
@@ -71,6 +73,7 @@ def method_config(config: ExperimentConfig, method: dict, num_samples: int, base
     from l2o.config import to_dict
 
     method = dict(method)
+    method.pop("samples", None)  # which counts run is evaluate()'s business
     tuned = method.pop("tuned", build(EvalConfig, config.eval, prefix="eval").tuned)
     raw = to_dict(config)
     if tuned is not None:
@@ -97,6 +100,16 @@ def machine_description() -> str:
     )
 
 
+def _method_samples(method: str, eval_cfg: EvalConfig) -> list[int]:
+    """The sample counts ``method`` runs at: its own ``samples`` list, else all of them."""
+    own = eval_cfg.methods[method].get("samples") if eval_cfg.methods[method] else None
+    if own is None:
+        return list(eval_cfg.samples)
+    if not isinstance(own, list) or not all(isinstance(n, int) and n >= 1 for n in own):
+        raise ConfigError(f"eval.methods.{method}.samples: expected a list of counts >= 1")
+    return own
+
+
 def evaluate(
     config: ExperimentConfig,
     base_dir: Path | None = None,
@@ -109,7 +122,12 @@ def evaluate(
     eval_cfg: EvalConfig = build(EvalConfig, config.eval, prefix="eval")
     task = make_task(config)
     seed = getattr(task.seeds, eval_cfg.split)
-    pairs = [(m, n) for m in eval_cfg.methods for n in eval_cfg.samples]
+    pairs = [
+        (m, n)
+        for m in eval_cfg.methods
+        for n in eval_cfg.samples
+        if n in _method_samples(m, eval_cfg)
+    ]
     # Build (and so validate) every controller before running anything.
     controllers = {}
     for method, n in pairs:
@@ -126,7 +144,8 @@ def evaluate(
                 controller, task, eval_cfg.episodes, seed, cfg.device, progress=bar.update
             )
             success = task.success(episode)
-            metrics = {k: v.float().mean().item() for k, v in task.metrics(episode).items()}
+            per_episode = {k: v.float() for k, v in task.metrics(episode).items()}
+            metrics = {k: v.mean().item() for k, v in per_episode.items()}
             row = {
                 "method": method,
                 "num_samples": n,
@@ -138,6 +157,7 @@ def evaluate(
                 "nonfinite_updates": int(episode.get(("steps", "all_nonfinite")).sum().item()),
                 "wall_s": time.perf_counter() - start,
                 "success_per_episode": success.tolist(),
+                "metrics_per_episode": {k: v.tolist() for k, v in per_episode.items()},
                 **metrics,
             }
             rows.append(row)

@@ -1,0 +1,71 @@
+"""``l2o report {table,table2} RESULTS``: tables from an ``l2o eval`` JSON (or its folder).
+
+* ``table``: success rate and time per step per sample count (the paper's Table 1).
+* ``table2``: trajectory length (all runs) and average jerk (successful runs) of a learned
+  method relative to MPPI at the same sample count (the paper's Table 2,
+  :mod:`l2o.eval.table2`).
+"""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("report", help="tables (Table 1, Table 2) from l2o eval results")
+    kinds = p.add_subparsers(dest="report", metavar="TABLE", required=True)
+    t1 = kinds.add_parser("table", help="success rate and ms per step per sample count")
+    t1.add_argument("results", help="eval.json or the folder holding it")
+    t1.add_argument("--out", help="write the Markdown here too")
+    t1.set_defaults(func=run_table)
+    t2 = kinds.add_parser(
+        "table2", help="relative trajectory length (all runs) and jerk (successful runs)"
+    )
+    t2.add_argument("results", help="eval.json or the folder holding it")
+    t2.add_argument("--learned", default="l2o", help="the learned method (default l2o)")
+    t2.add_argument("--baseline", default="mppi", help="the baseline method (default mppi)")
+    t2.add_argument("--length-key", default="path_length", help="per-episode length metric")
+    t2.add_argument("--jerk-key", default="jerk", help="per-episode jerk metric")
+    t2.add_argument(
+        "--out", help="Markdown output (default: table2_<learned>_vs_<baseline>.md beside it)"
+    )
+    t2.set_defaults(func=run_table2)
+
+
+def _command() -> str:
+    return "l2o " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def run_table(args) -> int:
+    from l2o.eval.report import provenance, table
+    from l2o.eval.table2 import load_results
+
+    results = load_results(args.results)
+    print(table(results))
+    print(provenance(results))
+    if args.out:
+        Path(args.out).write_text(
+            table(results, markdown=True) + "\n\n" + provenance(results) + "\n"
+        )
+        print(f"wrote {args.out}")
+    return 0
+
+
+def run_table2(args) -> int:
+    from l2o.eval.table2 import load_results, table2_markdown
+
+    results = load_results(args.results)
+    text = table2_markdown(
+        results, args.learned, args.baseline, _command(), args.length_key, args.jerk_key
+    )
+    out = (
+        Path(args.out)
+        if args.out
+        else (Path(results["source"]).parent / f"table2_{args.learned}_vs_{args.baseline}.md")
+    )
+    out.write_text(text)
+    print(text, end="")
+    print(f"wrote {out}")
+    return 0

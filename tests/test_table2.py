@@ -1,0 +1,90 @@
+"""Table 2 (trajectory statistics, learned over MPPI) against a hand-computed example."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from l2o.cli import main
+from l2o.config import ConfigError
+from l2o.eval.table2 import table2_markdown, table2_rows
+
+
+def _row(method, n, lengths, jerks, success):
+    return {
+        "method": method,
+        "num_samples": n,
+        "success_rate": sum(success) / len(success),
+        "episodes": len(success),
+        "step_time_ms": 1.0,
+        "success_per_episode": success,
+        "metrics_per_episode": {"path_length": lengths, "jerk": jerks},
+    }
+
+
+def _results():
+    return {
+        "task": "toy",
+        "task_version": "toy-v0",
+        "split": "test",
+        "seed": 7,
+        "command": "l2o eval toy",
+        "machine": "test machine",
+        "date": "2026-12-13 00:00 UTC",
+        "rows": [
+            # N = 4: lengths over all runs 1, 2, 3 (mean 2) vs 4, 4, 4 (mean 4) -> 0.5;
+            # jerk over successes only: learned (10 + 30) / 2 = 20, MPPI 5 -> 4.
+            _row("mppi", 4, [4.0, 4.0, 4.0], [5.0, 100.0, 100.0], [True, False, False]),
+            _row("l2o", 4, [1.0, 2.0, 3.0], [10.0, 1000.0, 30.0], [True, False, True]),
+            # N = 2: MPPI never succeeds -> the jerk ratio is undefined; length 3 / 1.5 = 2.
+            _row("mppi", 2, [1.0, 2.0, 1.5], [1.0, 2.0, 3.0], [False, False, False]),
+            _row("l2o", 2, [3.0, 3.0, 3.0], [6.0, 6.0, 6.0], [True, True, False]),
+            # N = 8: MPPI only, so no Table 2 row
+            _row("mppi", 8, [1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [True, True, True]),
+        ],
+    }
+
+
+def test_ratios_match_the_hand_computed_example():
+    rows = table2_rows(_results())
+    assert [r["num_samples"] for r in rows] == [4, 2]
+    four, two = rows
+    assert four["length_ratio"] == pytest.approx(0.5)
+    assert four["learned_jerk"] == pytest.approx(20.0)
+    assert four["baseline_jerk"] == pytest.approx(5.0)
+    assert four["jerk_ratio"] == pytest.approx(4.0)
+    assert (four["learned_successes"], four["baseline_successes"]) == (2, 1)
+    assert two["length_ratio"] == pytest.approx(2.0)
+    assert two["baseline_jerk"] is None and two["jerk_ratio"] is None
+    assert two["learned_jerk"] == pytest.approx(6.0)
+    # the reference: MPPI at its most samples (8), jerk 1 over its three successes
+    assert four["reference_samples"] == two["reference_samples"] == 8
+    assert four["jerk_ratio_ref"] == pytest.approx(20.0)
+    assert two["jerk_ratio_ref"] == pytest.approx(6.0)
+
+
+def test_markdown_shows_na_and_provenance():
+    text = table2_markdown(_results(), command="l2o report table2 x")
+    assert "| 4 | 0.500 | 4.000 | 20.000 |" in text
+    assert "| 2 | 2.000 | n/a | 6.000 |" in text
+    assert "seed 7" in text and "test machine" in text and "l2o report table2 x" in text
+
+
+def test_missing_per_episode_metrics_is_a_clear_error():
+    res = _results()
+    for r in res["rows"]:
+        r.pop("metrics_per_episode")
+    with pytest.raises(ConfigError, match="per-episode"):
+        table2_rows(res)
+    with pytest.raises(ConfigError, match="not in the results"):
+        table2_rows(_results(), learned="bc")
+
+
+def test_cli_writes_markdown(tmp_path, capsys):
+    (tmp_path / "eval.json").write_text(json.dumps(_results()))
+    assert main(["report", "table2", str(tmp_path)]) == 0
+    out = tmp_path / "table2_l2o_vs_mppi.md"
+    assert "| 4 | 0.500 | 4.000 |" in out.read_text()
+    assert main(["report", "table", str(tmp_path / "eval.json")]) == 0
+    assert "l2o success %" in capsys.readouterr().out
