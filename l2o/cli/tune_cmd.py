@@ -31,7 +31,7 @@ def run(args) -> int:
     if args.out:
         overrides.append(f"tune.output={args.out}")
     config = experiment_config(args.config, overrides)
-    command = "l2o tune " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    command = "l2o " + shlex.join(sys.argv[1:])  # global options (--threads) included
     result = tune(config, not args.no_progress, command)
     path = write_tuned(result, config.tune.get("output", "tuned.yaml"))
     for n, entry in result["samples"].items():

@@ -1,4 +1,4 @@
-# Franka Reacher (franka_reacher-v1) with MPPI: the paper's baseline.
+# Franka Reacher (franka_reacher-v2) with MPPI: the paper's baseline.
 # Sampler: Halton knots through a cubic B-spline, scrambled: unscrambled Halton points in
 # 5 knots x 7 joints = 35 dimensions are strongly correlated across the high prime bases
 # (the first 16 points all fall below 0.1 there), so every sample pushes the arm the
@@ -23,6 +23,6 @@ tune:
   samples: [64, 32, 16, 8, 4, 2]
   episodes: 30
   grid:
-    controller.noise_std: [0.02, 0.03]
-    update.temperature: [0.003, 0.01, 0.03, 1.0]
+    controller.noise_std: [0.02, 0.03, 0.045]
+    update.temperature: [0.003, 0.01, 0.03, 0.1, 1.0]
   output: runs/tune_franka/tuned.yaml
