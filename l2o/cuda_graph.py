@@ -200,7 +200,9 @@ class CudaGraphController(TensorDictModuleBase):
             for name, value in us:
                 state_td.set(name, value)
             new["update_state"] = state_td
-        tensordict.set("mpc", _new_td(new, batch_size=tensordict.batch_size))
+        # on the TensorDict's own device, so that setting it casts nothing
+        mpc_out = _new_td(new, batch_size=tensordict.batch_size, device=tensordict.device)
+        tensordict.set("mpc", mpc_out)
         tensordict.set("action", action)
         return tensordict
 
