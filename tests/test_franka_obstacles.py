@@ -29,10 +29,15 @@ def task():
     return out
 
 
-def test_scenarios_follow_the_documented_distribution(task):
+@pytest.fixture(scope="module")
+def val_scenarios(task):
+    return task.scenarios(task.seeds.validation, 60)
+
+
+def test_scenarios_follow_the_documented_distribution(task, val_scenarios):
     c = task.config.obstacles
     start_ee = task._fk64(task.start)[0].numpy()
-    scen = task.scenarios(task.seeds.validation, 60)
+    scen = val_scenarios
     radii, offsets = [], []
     for goal, _, world in scen:
         assert len(world) == c.count
@@ -109,8 +114,9 @@ def _episode(task, q: torch.Tensor) -> TensorDict:
 def test_success_needs_the_goal_and_no_collision():
     # states only, no interpolation: the test's path jumps from the start to the goal
     task = FrankaObstaclesTask(FrankaObstaclesTask.make_config({"judge_substeps": 1}))
-    task.make_env(2, seed=5)  # the task judges episodes of its last env's seed
-    scen = task.scenarios(5, 2)
+    # seed 11: both scenarios feasible (v1's goals may touch a sphere, some are not)
+    task.make_env(2, seed=11)  # the task judges episodes of its last env's seed
+    scen = task.scenarios(11, 2)
     goal_q = []
     for goal, _, world in scen:
         # a collision-free configuration at the goal by IK (the infeasibility helper's)
@@ -200,3 +206,59 @@ def test_the_judge_interpolates_between_control_steps(task):
     assert task.collided(ep).tolist() == [True]  # judge_substeps = 4 checks the midpoint
     coarse = FrankaObstaclesTask(FrankaObstaclesTask.make_config({"judge_substeps": 1}))
     assert coarse.collided(ep).tolist() == [False]
+
+
+def test_frozen_version_and_inherited_config():
+    from l2o.config import field_docs
+    from l2o.tasks.franka_reacher import FrankaReacherConfig
+
+    assert FrankaObstaclesTask.version == "franka_obstacles-v1"
+    cfg = FrankaObstaclesTask.Config()
+    assert isinstance(cfg, FrankaReacherConfig)
+    assert cfg.episode_length == 600 and cfg.min_travel == 0.25
+    assert cfg.collision.activation_distance == 0.02 and cfg.obstacles.goal_clearance == 0.0
+    # a nested override keeps the task's other collision defaults
+    over = FrankaObstaclesTask.make_config({"collision": {"weight": 100.0}})
+    assert over.collision.activation_distance == 0.02 and over.collision.weight == 100.0
+    # docs walk the MRO: every field, inherited or not, has its docstring
+    import dataclasses
+
+    docs = field_docs(FrankaObstaclesTask.Config)
+    assert {f.name for f in dataclasses.fields(cfg)} <= set(docs)
+    assert "some step" in docs["success_distance"]
+    assert "room for an obstacle" in docs["min_travel"]  # the subclass's restatement wins
+
+
+def test_generalization_split_has_three_obstacles(task):
+    from l2o.config import ConfigError
+    from l2o.eval.evaluate import EvalConfig
+
+    seed = task.generalization_seed
+    assert task.obstacle_count(seed) == 3
+    assert task.obstacle_count(task.seeds.test) == 2
+    assert all(len(w) == 3 for *_, w in task.scenarios(seed, 4))
+    assert all(len(w) == 2 for *_, w in task.scenarios(task.seeds.test, 4))
+    assert EvalConfig(split="generalization").split == "generalization"
+    with pytest.raises(ConfigError, match="generalization"):
+        EvalConfig(split="train")
+
+
+def test_obstacle_radii_span_the_documented_range_and_are_seeded(task, val_scenarios):
+    """Accepted radii stay in [radius_low, radius_high] and span it (the rejections skew
+    them small: a large sphere more often touches the start pose or swallows the goal);
+    a scenario is a function of its generator alone."""
+    c = task.config.obstacles
+    scen = val_scenarios
+    radii = np.array([s.radius for *_, w in scen for s in w.obstacles])
+    assert len(radii) == 2 * len(scen)
+    assert radii.min() >= c.radius_low and radii.max() <= c.radius_high
+    mid = 0.5 * (c.radius_low + c.radius_high)
+    assert radii.min() < c.radius_low + 0.01 and radii.max() > c.radius_high - 0.03
+    assert (radii > mid).sum() >= 5 and radii.mean() < mid
+    again = [task.sample_scenario(episode_generator(task.seeds.validation, k)) for k in (0, 59)]
+    assert again[0][2] == scen[0][2] and again[1][2] == scen[59][2]
+    # a goal whose spheres find no admissible draw is redrawn, not an error (a few
+    # training episodes need it with v1's defaults)
+    cheap = FrankaObstaclesTask(FrankaObstaclesTask.make_config({"obstacles": {"max_draws": 3}}))
+    goal, _, world = cheap.sample_scenario(episode_generator(task.seeds.validation, 0))
+    assert len(world) == c.count

@@ -33,7 +33,8 @@ class EvalConfig:
     episodes: int = 30
     """Test episodes per sample count (the paper: 30)."""
     split: str = "test"
-    """Which frozen seed: "test" or "validation"."""
+    """Which frozen seed: "test", "validation" or "generalization" (the task's held-out
+    generalisation set, ``task.generalization_seed``, where it has one: Franka Obstacles)."""
     methods: dict = field(default_factory=lambda: {"mppi": {}})
     """Method name -> config overrides (e.g. ``{update: {name: learned, checkpoint: ...}}``).
     A method's ``tuned`` key names a YAML file from ``l2o tune`` with per-N overrides; its
@@ -45,8 +46,10 @@ class EvalConfig:
     def __post_init__(self):
         if self.episodes < 1:
             raise ConfigError(f"eval.episodes must be >= 1, got {self.episodes}")
-        if self.split not in ("test", "validation"):
-            raise ConfigError(f"eval.split: {self.split!r} is not valid; choose test or validation")
+        if self.split not in ("test", "validation", "generalization"):
+            raise ConfigError(
+                f"eval.split: {self.split!r} is not valid; choose test, validation or generalization"
+            )
         if not self.samples:
             raise ConfigError("eval.samples must name at least one sample count")
         for n in self.samples:
@@ -121,7 +124,12 @@ def evaluate(
 
     eval_cfg: EvalConfig = build(EvalConfig, config.eval, prefix="eval")
     task = make_task(config)
-    seed = getattr(task.seeds, eval_cfg.split)
+    if eval_cfg.split == "generalization":
+        seed = getattr(task, "generalization_seed", None)
+        if seed is None:
+            raise ConfigError(f"eval.split: task {task.name!r} has no generalization set")
+    else:
+        seed = getattr(task.seeds, eval_cfg.split)
     pairs = [
         (m, n)
         for m in eval_cfg.methods

@@ -1,39 +1,58 @@
-"""Franka Obstacles (the paper's third task), version ``franka_obstacles-v0`` (uncalibrated).
+"""Franka Obstacles (the paper's third task), frozen as version ``franka_obstacles-v1``.
 
 The Franka Reacher (:mod:`l2o.tasks.franka_reacher`: plant, model, start pose, goal
-distribution, cost terms) plus spherical obstacles, 600 steps.
+distribution, cost terms, controller defaults) plus two spherical obstacles, 600 steps.
 
 * Scenario of episode k of seed s, all drawn from that episode's own generator
   (:func:`l2o.envs.model_env.episode_generator`): first the goal (the reacher's
-  distribution), then ``count`` = 2 spheres, each independently:
+  distribution, but at least ``min_travel`` = 0.25 m from the start's end effector, so
+  there is room for an obstacle in between), then ``count`` = 2 spheres, each
+  independently:
 
   - centre = e0 + t (g - e0) + u, with e0 the start's end effector, g the goal,
-    t ~ U(``along_low``, ``along_high``) = U(0.2, 0.8) and u ~ U(-``offset``, ``offset``)^3,
-    ``offset`` = 0.15 m (so obstacles tend to lie across the straight path);
-  - radius ~ U(``radius_low``, ``radius_high``) = U(0.05, 0.12) m;
+    t ~ U(``along_low``, ``along_high``) = U(0.3, 0.8) and u ~ U(-``offset``, ``offset``)^3,
+    ``offset`` = 0.08 m (so obstacles lie across the straight path: the arm must go round);
+  - radius ~ U(``radius_low``, ``radius_high``) = U(0.06, 0.14) m;
   - redrawn (same generator) unless the robot's start pose clears it by
-    ``start_clearance`` = 0.05 m (FCL, capsules), the goal lies ``goal_clearance`` = 0.05 m
-    outside it, and its lowest point is above the floor (z > 0).
+    ``start_clearance`` = 0.05 m (FCL, capsules), the goal lies outside it
+    (``goal_clearance`` = 0 m: a goal may touch a sphere), and its lowest point is above
+    the floor (z > 0); a goal for which some sphere has no admissible draw in
+    ``max_draws`` = 1000 is redrawn with its spheres (rare: a goal close to the start).
 
-* Success: the reacher's (end effector within 0.02 m of the goal at the last step) and no
-  collision along the episode's path (every recorded state plus 3 joint-space
-  interpolations per control step, ``judge_substeps`` = 4), judged by FCL on the capsules
+  Goals beside or under a sphere make some scenarios infeasible, as in the paper (~20 %,
+  its 80 % ceiling): :func:`infeasible_fraction` measures it.
+
+* Success: the end effector comes within ``success_distance`` = 0.02 m of the goal at some
+  step of the 600 (the reacher's criterion) and the episode's whole path never collides:
+  every recorded state plus 3 joint-space interpolations per control step
+  (``judge_substeps`` = 4), judged by FCL on the capsules
   (:class:`l2o.geometry.fcl_check.FclChecker`). The MuJoCo plant does not contain the
   obstacles (the arm would pass through them); a collision fails the episode.
-* Controller's cost: the reacher's terms plus :class:`l2o.costs.collision.SphereCollisionCost`
-  (the robot's sphere set against the packed world in the observation: keys
-  ``obstacle_int``, ``obstacle_float``, ``obstacle_grid``). The Franka rollout kernel does
-  not fuse the collision term yet: :class:`FrankaObstaclesDynamics` evaluates the Franka
-  terms in their fused kernel and the collision term on the states of a second rollout
-  launch (torch sphere FK + the Warp SDF kernel).
+* Controller's cost: the reacher's terms and weights plus
+  :class:`l2o.costs.collision.SphereCollisionCost` (the robot's sphere set against the
+  packed world in the observation: keys ``obstacle_int``, ``obstacle_float``,
+  ``obstacle_grid``), weight 5000 (STORM's) on the hinge with activation distance
+  ``collision.activation_distance`` = 0.02 m. The Franka rollout kernel does not fuse the
+  collision term: :class:`FrankaObstaclesDynamics` evaluates the Franka terms in their
+  fused kernel and the collision term on the states of a second rollout launch.
 * Seeds: test 1200, validation 2200, training 3200 (+ iteration); the held-out
-  generalisation set (three obstacles, never for training or tuning): seed 1300,
-  :meth:`FrankaObstaclesTask.make_generalization_env`.
+  generalisation set (three obstacles, never for training or tuning): seed 1300
+  (``l2o eval franka_obstacles eval.split=generalization``;
+  :meth:`FrankaObstaclesTask.make_generalization_env`).
 * Infeasibility: :func:`infeasible_fraction` (a lower bound: no collision-free goal pose)
   and :func:`feasibility_bounds` (adds an upper bound: no path found by RRT-Connect).
 
-The cost weights and controller defaults are not calibrated against the paper's MPPI
-column yet; the version says so (v0).
+Why these values (diagnosed on validation episodes of v0, tuned-MPPI defaults, N = 64):
+v0's goals kept 5 cm from every sphere and its spheres (radius 0.05-0.12 m, offsets up to
+0.15 m) rarely blocked the path, so only 0-3 % of scenarios were infeasible (the paper's
+~20 %); and STORM's 0.05 m activation distance made the collision hinge a wall at 5.0 cm
+FCL clearance (every stalled episode sat at 0.050 m), so goals beside a sphere were out
+of reach. v1 lets goals touch spheres (~20-30 % infeasible), puts larger spheres closer
+to the straight path of a longer reach (so few samples no longer suffice), and starts
+the hinge at 0.02 m (above the sphere set's 8 mm coverage gap to the judged capsules).
+v0 judged success at the last step; v1 uses the reacher v2's "at some step".
+
+Calibration: see "Calibration" at the end of this docstring.
 """
 
 from __future__ import annotations
@@ -49,13 +68,6 @@ from torchrl.data import Unbounded
 from l2o.config import ConfigError
 from l2o.costs.base import Cost, WeightedSum
 from l2o.costs.collision import SphereCollisionConfig, SphereCollisionCost
-from l2o.costs.franka import (
-    FrankaGoalConfig,
-    FrankaJointLimitConfig,
-    FrankaSmoothnessConfig,
-    FrankaStopConfig,
-    FrankaVelocityLimitConfig,
-)
 from l2o.dynamics.franka import FrankaConfig, FrankaDynamics
 from l2o.envs.franka_mujoco import FrankaMujocoEnv
 from l2o.envs.model_env import episode_generator
@@ -70,12 +82,13 @@ from l2o.geometry.world import (
     _pack_one,
 )
 from l2o.tasks.base import Seeds
-from l2o.tasks.franka_reacher import FrankaReacherTask
+from l2o.tasks.franka_reacher import FrankaReacherConfig, FrankaReacherTask
 
 logger = logging.getLogger(__name__)
 
 __all__ = [
     "ObstacleConfig",
+    "ObstacleCollisionConfig",
     "FrankaObstaclesConfig",
     "FrankaObstaclesTask",
     "FrankaObstaclesEnv",
@@ -92,22 +105,25 @@ class ObstacleConfig:
 
     count: int = 2
     """Spheres per scenario (the generalisation set uses ``generalization_count``)."""
-    along_low: float = 0.2
+    along_low: float = 0.3
     """Smallest fraction t of the way from the start's end effector to the goal."""
     along_high: float = 0.8
     """Largest such fraction."""
-    offset: float = 0.15
+    offset: float = 0.08
     """Half-width of the uniform cube of offsets added to that point, m."""
-    radius_low: float = 0.05
+    radius_low: float = 0.06
     """Smallest radius, m."""
-    radius_high: float = 0.12
+    radius_high: float = 0.14
     """Largest radius, m."""
     start_clearance: float = 0.05
     """The start pose's capsules clear every sphere by at least this, m (FCL)."""
-    goal_clearance: float = 0.05
-    """The goal lies at least this far outside every sphere, m."""
+    goal_clearance: float = 0.0
+    """The goal lies at least this far outside every sphere, m (0: the goal is never inside
+    one but may touch it, which makes some scenarios infeasible, as in the paper)."""
     max_draws: int = 1000
-    """Redraws per sphere before the scenario is declared impossible (an error)."""
+    """Draws per sphere; if none is admissible, the scenario's goal is redrawn."""
+    max_goals: int = 100
+    """Goal redraws before the scenario is declared impossible (an error)."""
 
     def __post_init__(self):
         if self.count < 0:
@@ -121,48 +137,38 @@ class ObstacleConfig:
 
 
 @dataclass
-class FrankaObstaclesConfig:
+class ObstacleCollisionConfig(SphereCollisionConfig):
+    """The task's collision cost: :class:`~l2o.costs.collision.SphereCollisionConfig` with
+    a 0.02 m activation distance."""
+
+    activation_distance: float = 0.02
+    """The hinge max(0, a - (sdf - r)) starts at this clearance a, m. STORM's 0.05 m made
+    the arm stall 5 cm from the spheres, short of goals beside them; 0.02 m still exceeds
+    the sphere set's 8 mm coverage gap to the judged capsules."""
+
+
+@dataclass
+class FrankaObstaclesConfig(FrankaReacherConfig):
     """Parameters of the Franka Obstacles task. Changing any of them leaves the frozen task.
 
-    The reacher's fields, restated (so the task's definition is its own, and each field
-    keeps its docstring here), plus the obstacles, the collision cost and the episode length.
+    The reacher's fields (inherited; ``episode_length`` and ``min_travel`` restated with
+    this task's values) plus the obstacles, the collision cost and the judge.
     """
 
-    dynamics: FrankaConfig = field(default_factory=FrankaConfig)
-    """The controller's kinematic model."""
-    goal: FrankaGoalConfig = field(default_factory=FrankaGoalConfig)
-    """Goal-reaching cost weights."""
-    joint_limits: FrankaJointLimitConfig = field(default_factory=FrankaJointLimitConfig)
-    """Joint position limit cost."""
-    velocity_limits: FrankaVelocityLimitConfig = field(default_factory=FrankaVelocityLimitConfig)
-    """Joint velocity limit cost."""
-    stop: FrankaStopConfig = field(default_factory=FrankaStopConfig)
-    """Stop cost (able to brake by the horizon's end)."""
-    smoothness: FrankaSmoothnessConfig = field(default_factory=FrankaSmoothnessConfig)
-    """Acceleration smoothness cost."""
-    collision: SphereCollisionConfig = field(default_factory=SphereCollisionConfig)
+    episode_length: int = 600
+    """T, control steps per episode (0.02 s each)."""
+    min_travel: float = 0.25
+    """Goals lie at least this far from the start's end-effector position, m (the
+    reacher's 0.1 m leaves no room for an obstacle between start and goal)."""
+    success_distance: float = 0.02
+    """Success: the end effector comes within this distance of the goal at some step (as
+    the reacher) and the episode's path never collides (FCL), m."""
+    collision: ObstacleCollisionConfig = field(default_factory=ObstacleCollisionConfig)
     """The controller's collision cost (robot spheres vs the world)."""
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
     """The obstacle distribution."""
     generalization_count: int = 3
     """Spheres per scenario of the held-out generalisation set."""
-    episode_length: int = 600
-    """T, control steps per episode (0.02 s each)."""
-    control_dt: float = 0.02
-    """Plant control period, s."""
-    goal_spread: list[float] = field(default_factory=lambda: [1.2, 0.6, 1.2, 0.6, 1.2, 0.6, 1.2])
-    """Half-widths of the uniform joint offsets from the start that define goals, rad."""
-    limit_margin: float = 0.1
-    """Goal configurations stay this far inside the joint limits, rad."""
-    min_height: float = 0.15
-    """Goals lie at least this high above the floor, m."""
-    min_radius: float = 0.3
-    """Goals lie at least this far from the base's vertical axis, m."""
-    min_travel: float = 0.1
-    """Goals lie at least this far from the start's end-effector position, m."""
-    success_distance: float = 0.02
-    """Success: end effector within this distance of the goal at the last step (and no
-    collision on the way), m."""
     judge_substeps: int = 4
     """Collision checks per control step when judging: the recorded joint angles and
     linear interpolations between consecutive ones (the arm moves up to ~5 cm a step)."""
@@ -268,7 +274,7 @@ class FrankaObstaclesTask(FrankaReacherTask):
 
     Config = FrankaObstaclesConfig
     name = "franka_obstacles"
-    version = "franka_obstacles-v0"
+    version = "franka_obstacles-v1"
     context_keys = ("goal", "goal_quat", "obstacle_int", "obstacle_float", "obstacle_grid")
     #: The held-out three-obstacle generalisation seed (never for training or tuning).
     generalization_seed = 1300
@@ -300,12 +306,22 @@ class FrankaObstaclesTask(FrankaReacherTask):
         self, generator: torch.Generator, count: int | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, World]:
         """One episode's goal (3,), goal orientation (4,) and world of ``count`` spheres
-        (default: the config's), drawn in that order from ``generator``."""
+        (default: the config's), drawn in that order from ``generator``.
+
+        A goal for which some sphere finds no admissible draw in ``obstacles.max_draws``
+        is itself redrawn (same generator), up to ``max_goals`` times."""
         c = self.config.obstacles
         n = c.count if count is None else count
-        goal, goal_quat = self.sample_goal(generator)
         start_ee = self._fk64(self.start)[0]
-        g = goal.double()
+        for _ in range(c.max_goals):
+            goal, goal_quat = self.sample_goal(generator)
+            spheres = self._place_spheres(generator, start_ee, goal.double(), n)
+            if spheres is not None:
+                return goal, goal_quat, World(tuple(spheres))
+        raise RuntimeError(f"no admissible scenario in {c.max_goals} goals")
+
+    def _place_spheres(self, generator, start_ee, g, n: int) -> list[Sphere] | None:
+        c = self.config.obstacles
         spheres = []
         for _ in range(n):
             for _ in range(c.max_draws):
@@ -320,15 +336,25 @@ class FrankaObstaclesTask(FrankaReacherTask):
                     spheres.append(sphere)
                     break
             else:
-                raise RuntimeError(f"no admissible obstacle in {c.max_draws} draws")
-        return goal, goal_quat, World(tuple(spheres))
+                return None
+        return spheres
 
     def scenarios(self, seed: int, count: int, obstacles: int | None = None) -> list:
         """Scenarios (goal, goal_quat, world) of episodes 0..count-1 of ``seed``."""
-        return [self.sample_scenario(episode_generator(seed, k), obstacles) for k in range(count)]
+        n = self.obstacle_count(seed) if obstacles is None else obstacles
+        return [self.sample_scenario(episode_generator(seed, k), n) for k in range(count)]
+
+    def obstacle_count(self, seed: int) -> int:
+        """Spheres per scenario of ``seed``: ``generalization_count`` for the generalisation
+        seed, else ``obstacles.count``."""
+        if seed == self.generalization_seed:
+            return self.config.generalization_count
+        return self.config.obstacles.count
 
     def make_env(self, num_envs: int, seed: int, device="cpu", obstacles: int | None = None):
-        n = self.config.obstacles.count if obstacles is None else obstacles
+        """The plant for episodes 0..num_envs-1 of ``seed``, with ``obstacles`` spheres each
+        (default: :meth:`obstacle_count`, so the generalisation seed gets three)."""
+        n = self.obstacle_count(seed) if obstacles is None else obstacles
         self._last_env_seed, self._last_count = seed, n
         dyn = self.config.dynamics
         bound = torch.as_tensor(dyn.max_acceleration, dtype=torch.float64).expand(7)
@@ -388,8 +414,9 @@ class FrankaObstaclesTask(FrankaReacherTask):
         return torch.as_tensor(out, dtype=torch.bool)
 
     def success(self, episode: TensorDictBase) -> torch.Tensor:
-        reached = self.final_distance(episode) < self.config.success_distance
-        return reached & ~self.collided(episode)
+        """(B,) bool: the reacher's success (within ``success_distance`` of the goal at some
+        step) and no collision anywhere on the episode's path (:meth:`collided`)."""
+        return super().success(episode) & ~self.collided(episode)
 
     def metrics(self, episode: TensorDictBase) -> dict[str, torch.Tensor]:
         """The reacher's metrics plus ``collided`` (B,) (1.0 where FCL found a collision)."""
