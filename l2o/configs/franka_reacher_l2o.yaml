@@ -2,6 +2,15 @@
 # with other jobs: trains the learners for 16, 8 and 4 samples in about an hour there.
 # Run:  l2o train franka_reacher_l2o   then   l2o eval franka_reacher_l2o
 #
+# OUTCOME (2026-12-13, measured): with lr 1e-3 this schedule FAILS. The learners (M = 16
+# and 8 trained; M = 4 stopped) collapsed at once to returning the shifted mean unchanged
+# (validation loss 0.1217559, exactly that of "no update"; gates closed), no DAgger
+# iteration improved on it, and on the 30 test episodes they never moved the arm (0 %,
+# path length 0). During
+# DAgger the rollouts still "succeeded" (97-100 %) because the expert's steps (beta_k of
+# them) moved the mean and the learner kept it. franka_reacher_l2o_slow.yaml (lr 1e-4,
+# more steps) is the follow-up; see there for its numbers.
+#
 # As in the paper: expert = MPPI with 64 samples (its parameters pinned here, the tuned
 # N = 64 values of tuned/franka_reacher.yaml as of 2026-12-13 02:39 UTC: noise std 0.03,
 # temperature 0.01, so training does not depend on later re-tuning of that file); learner
