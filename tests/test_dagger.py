@@ -13,7 +13,7 @@ import pytest
 import torch
 import yaml
 
-from l2o.api import build_controller, experiment_config
+from l2o.api import CONFIG_DIR, build_controller, experiment_config
 from l2o.eval.evaluate import method_config
 from l2o.trainers.bc import BCTrainer
 from l2o.trainers.dagger import DAggerTrainer, beta_schedule
@@ -93,6 +93,30 @@ def test_learner_sees_the_prefix_of_the_expert_samples(tmp_path):
     costs_n = expert.evaluate(state, cand_n, None)
     costs_m = learner_ctrl.evaluate(state, cand_m, None)
     torch.testing.assert_close(costs_n[:, cols], costs_m)
+
+
+def test_shipped_cartpole_expert_reaches_the_learner(tmp_path):
+    """cartpole_l2o's expert (256 samples, its own noise and temperature) is what the
+    learner is evaluated under: its M-sample controller draws the prefix of the expert's
+    sample set with the expert's noise std, and the tuned MPPI baseline is untouched."""
+    config = experiment_config("cartpole_l2o")
+    spec = {k: v for k, v in config.train.items() if k != "name"}
+    trainer = DAggerTrainer(DAggerTrainer.make_config(spec, prefix="train"), config, tmp_path)
+    expert = trainer.expert
+    assert trainer.n == 256
+    assert expert.config.noise_std == 2.0
+    assert expert.update_rule.config.temperature == 0.03
+    overrides = trainer.eval_overrides(2, tmp_path / "x.pt")
+    assert overrides["controller"]["noise_std"] == 2.0
+    # As the eval's l2o method runs it (its learned.yaml holds these overrides).
+    method = overrides | {"update": {"name": "mppi"}, "tuned": None}
+    learner_ctrl = build_controller(experiment_config(method_config(config, method, 2, None)))
+    assert learner_ctrl.config.noise_std == 2.0
+    eps_n = expert.perturbations(1, "cpu", torch.float32)
+    assert torch.equal(learner_ctrl.perturbations(1, "cpu", torch.float32), eps_n[:2])
+    # The MPPI baseline keeps the shipped per-N tuned parameters (noise std 5).
+    mppi = method_config(config, config.eval["methods"]["mppi"], 2, CONFIG_DIR)
+    assert mppi["controller"]["noise_std"] == 5.0
 
 
 def test_rows_record_what_the_learner_needs(tmp_path):

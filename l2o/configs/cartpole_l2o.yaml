@@ -1,11 +1,25 @@
 # Learned optimizer for Cartpole (L2O-MPC), compute-matched default: trains the learners
-# for 8, 4 and 2 samples on 2 CPU cores in about 15 minutes (the paper's schedule is
-# cartpole_l2o_paper.yaml). Run:  l2o train cartpole_l2o   then   l2o eval cartpole_l2o
+# for 8, 4 and 2 samples on 2 CPU cores (the paper's schedule is cartpole_l2o_paper.yaml;
+# cartpole_l2o_long.yaml is this with 2000 Adam steps per iteration).
+# Run:  l2o train cartpole_l2o   then   l2o eval cartpole_l2o
+# Wall-clock: 1433 s (24 min) measured 2026-12-13 with --threads 1 on a 2-core VM whose
+# load average was 3-4 from other jobs; --threads 2 was slower still under that load. The
+# target is 15 minutes on 2 idle cores; that was not measured (39,600 Adam steps here
+# against the 66,000 of the 8-sample-expert config's 696 s run, plus ~1/3 for the expert).
+# Validation (30 episodes, seed 2000): 100 / 100 / 70 % at M = 8 / 4 / 2.
 #
-# The expert is the tuned MPPI of cartpole.yaml at its 8 samples (the paper's expert for
-# Cartpole also had 8); the learners see the first M of the expert's 8 Halton-spline
-# samples plus the shifted-mean and previous-best candidates, exactly what their own
-# M-sample controller evaluates at test time.
+# The expert is MPPI with 256 samples ("an MPPI controller with unrestricted access to
+# samples", as the paper's), noise std 2 and temperature 0.03 (chosen on the 30 validation
+# episodes: 100 %). The tuned 8-sample MPPI of cartpole.yaml (86.7 % on validation) was
+# the expert before; it bounded the learners (its failures are balancing failures: the
+# pole, once up, is knocked over again by the noisy 8-sample update). MPPI with this
+# task's noise std 5 does not simply get better with N (tuned N = 16/32/64: 63/87/80 %),
+# but at noise std 2 it does: N = 32/64/128/256 reach 0/33/73/100 % (temperature 0.03).
+# Iterating MPPI several times per step on the 8-sample set made it worse (2 iterations
+# 53 %, 3: 0 %). The learners inherit the expert's controller and sampler, so they too run
+# with noise std 2; they see the first M of the expert's 256 Halton-spline samples (the
+# Halton prefix: the same controls an M-sample sampler draws) plus the shifted-mean and
+# previous-best candidates, exactly what their own M-sample controller evaluates.
 #
 # Compute matching (paper -> here), and why:
 #   bootstrap 1024 episodes -> 192: one shared bootstrap for all three M; 168 train + 24
@@ -13,21 +27,24 @@
 #   20 iterations x 128 rollouts, beta 0.8^k -> 10 x 32, beta 0.7^k: the schedule still
 #     ends with the learner acting in 97 % of the steps (0.7^10 = 0.03; the paper's ends
 #     at 0.8^20 = 0.01), which is where the covariate-shift correction happens.
-#   1000 epochs at batch 8 -> at most 2000 Adam steps at batch 256 per iteration: batch 8
-#     is ~100x slower per row on a CPU; the validation-best network is kept anyway. With
-#     600 steps the M = 4 learner was undertrained (30 % on the validation episodes;
-#     2000 steps: 66.7 %, tuned MPPI at 4 samples: 73.3 %).
+#   1000 epochs at batch 8 -> at most 1200 Adam steps at batch 256 per iteration: batch 8
+#     is ~100x slower per row on a CPU; the validation-best network is kept anyway. The
+#     256-sample expert costs ~1/3 of the run, so the 2000 steps per iteration of the
+#     8-sample-expert runs (600 had left M = 4 undertrained with that expert) were cut
+#     to 1200 to stay within 15 minutes; cartpole_l2o_long.yaml keeps 2000.
 #   hidden 1024 -> 512: a quarter of the FLOPs per step; same depth, dropout and gates.
 #   cost input: each step's costs min-max scaled to [0, 1] plus the log lowest cost,
 #     instead of the paper's dataset standardisation: Cartpole's total costs span three
 #     orders of magnitude between hanging and balancing, so standardised costs of one step
 #     were nearly equal; min-max is also what the MPPI expert computes its weights from.
-#     It halved the validation loss at M = 4 (0.0126 vs 0.0181, same schedule).
+#     It halved the validation loss at M = 4 (0.0126 vs 0.0181, same schedule, 8-sample
+#     expert).
 #   validation: aggregate -- the paper validates on held-out expert-only episodes; here the
 #     last 12.5 % of every DAgger iteration's episodes are held out as well, so the
 #     best-by-validation network is chosen on the states the learner itself visits. With
 #     the fixed expert-only set the selected M = 4 network never drove the pole up alone
-#     (0 % on the 30 validation episodes); with this it did in 30 % (same budget).
+#     (0 % on the 30 validation episodes); with this it did in 30 % (same budget, 8-sample
+#     expert).
 #   The learner also reads the previous-best candidate's control sequence (the trainer's
 #     automatic sequence_inputs = 1): with include_best that candidate is not a function
 #     of the mean, so its cost alone would not say where it lies.
@@ -35,7 +52,8 @@ include: cartpole.yaml
 train:
   name: dagger
   learner_samples: [8, 4, 2]
-  expert_samples: 8
+  expert_samples: 256
+  expert: {controller: {noise_std: 2.0}, update: {temperature: 0.03}}
   bootstrap_episodes: 192
   val_fraction: 0.125
   rollout_batch: 96
@@ -45,7 +63,7 @@ train:
   mixing: step
   validation: aggregate
   epochs: 20
-  max_steps: 2000
+  max_steps: 1200
   batch_size: 256
   lr: 1.0e-3
   learner: {name: learned, hidden: 512, dropout: 0.1, cost_norm: minmax}
