@@ -290,3 +290,15 @@ def test_a_task_can_supply_the_default_sampler():
     # A config that names a sampler keeps it.
     chosen = experiment_config({"task": {"name": "franka_reacher"}, "sampler": {"name": "sobol"}})
     assert chosen.sampler == {"name": "sobol"}
+
+
+def test_overrides_and_files_read_exponent_floats(tmp_path):
+    """YAML 1.1 reads ``1e-5`` as a string; configs read it as the number a user means."""
+    from l2o.config import load_yaml
+
+    path = tmp_path / "c.yaml"
+    path.write_text("lr: 1e-5\nsteps: [2E3, 3]\nname: 1e\n")
+    assert load_yaml(path) == {"lr": 1e-5, "steps": [2000.0, 3], "name": "1e"}
+    assert isinstance(load_yaml(path)["lr"], float)
+    overridden = apply_overrides({"train": {"lr": 1.0}}, ["train.lr=1e-5"])
+    assert overridden["train"]["lr"] == 1e-5
