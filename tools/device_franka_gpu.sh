@@ -7,7 +7,8 @@
 # Order: the graphed controller step first (issue 4's GPU targets), then `pytest -m gpu`
 # over every test file whose imports load there, then the other benchmark modes. Each step
 # has its own time limit so the whole run stays inside one call's 10 minutes.
-# Env: MODES (default "graph rollout kernel controller"), REPS (100).
+# Env: MODES (default "graph rollout kernel controller"), REPS (100), GRAPH_S (150) and
+# TEST_S (180): the time limits of the graph benchmark and of the tests, in seconds.
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/device}
@@ -27,9 +28,9 @@ bench() {  # bench MODE SECONDS
     --peer-max 1000000 --out "$OUT/bench_gpu_$1.json" 2>&1 | grep -v "$filter" | tee -a "$log"
 }
 modes=${MODES:-graph rollout kernel controller}
-case " $modes " in *" graph "*) bench graph 150 ;; esac
+case " $modes " in *" graph "*) bench graph "${GRAPH_S:-150}" ;; esac
 echo "== pytest -m gpu tests/ ($(date -u +%H:%M:%S) UTC)" | tee -a "$log"
-timeout 180 python3 -m pytest -q -p no:cacheprovider -m gpu tests/ --continue-on-collection-errors \
+timeout "${TEST_S:-180}" python3 -m pytest -q -p no:cacheprovider -m gpu tests/ --continue-on-collection-errors \
   -rs -W ignore::DeprecationWarning 2>&1 | grep -v "$filter" | tail -60 | tee -a "$log"
 for mode in $modes; do
   case $mode in
