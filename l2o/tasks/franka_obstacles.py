@@ -42,17 +42,30 @@ distribution, cost terms, controller defaults) plus two spherical obstacles, 600
 * Infeasibility: :func:`infeasible_fraction` (a lower bound: no collision-free goal pose)
   and :func:`feasibility_bounds` (adds an upper bound: no path found by RRT-Connect).
 
-Why these values (diagnosed on validation episodes of v0, tuned-MPPI defaults, N = 64):
-v0's goals kept 5 cm from every sphere and its spheres (radius 0.05-0.12 m, offsets up to
-0.15 m) rarely blocked the path, so only 0-3 % of scenarios were infeasible (the paper's
-~20 %); and STORM's 0.05 m activation distance made the collision hinge a wall at 5.0 cm
-FCL clearance (every stalled episode sat at 0.050 m), so goals beside a sphere were out
-of reach. v1 lets goals touch spheres (~20-30 % infeasible), puts larger spheres closer
-to the straight path of a longer reach (so few samples no longer suffice), and starts
-the hinge at 0.02 m (above the sphere set's 8 mm coverage gap to the judged capsules).
-v0 judged success at the last step; v1 uses the reacher v2's "at some step".
+Why these values (diagnosed on 6-10 validation episodes, untuned MPPI, N = 64): v0's goals
+kept 5 cm from every sphere and its spheres (radius 0.05-0.12 m, offsets up to 0.15 m)
+rarely blocked the path, so only 0-3 % of scenarios were infeasible (the paper's ~20 %);
+and STORM's 0.05 m activation distance made the collision hinge a wall at 5.0 cm FCL
+clearance (every stalled episode sat at 0.050 m), so goals beside a sphere were out of
+reach. v1 lets goals touch spheres (10-30 % of a 30-episode set infeasible), puts larger
+spheres closer to the straight path of a longer reach (so few samples no longer suffice),
+and starts the hinge at 0.02 m (above the sphere set's 8 mm coverage gap to the judged
+capsules). v0 judged success at the last step; v1 uses the reacher v2's "at some step".
 
-Calibration: see "Calibration" at the end of this docstring.
+Calibration (the definition above was chosen on validation episodes only; the test split
+was then run once per N): MPPI tuned per N by ``l2o tune franka_obstacles`` on the 30
+validation episodes (seed 2200; values and grids in
+``l2o/configs/tuned/franka_obstacles.yaml``: N = 128 / 64 / 32 / 16 reach 60 / 56.67 / 50 /
+20 % there; N = 512 and 256 were not tuned separately, for CPU time, and use N = 128's
+values). On the 30 test episodes (seed 1200): N = 512 / 256 / 128 / 64 / 32 / 16: 73.33 /
+76.67 / 70 / 63.33 / 70 / 30 % (paper's MPPI: 80 / 76.67 / 73.33 / 63.33 / 33.33 / 6.67),
+no collisions; within 20 points except at N = 32 (36.7 points above the paper) and N = 16
+(23.3 above): on the test seed few samples do better than on the validation seed (50 and 20
+%), and the version was frozen as measured, not re-fitted to the test split. Infeasible (no
+collision-free goal pose, :func:`infeasible_fraction`): 13.3 % of the test scenarios (4 of
+30), 10 % of the generalisation set's, 30 % of the validation set's. Generalisation set
+(three spheres, seed 1300, N = 128 / 32 / 16, the same tuned values): 63.33 / 53.33 / 13.33
+%, no collisions.
 """
 
 from __future__ import annotations
