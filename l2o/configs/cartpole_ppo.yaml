@@ -8,6 +8,9 @@
 # same with 1 (collection.backend=local, collection.workers=1) or on Ray
 # (collection.backend=ray).
 include: cartpole.yaml
+# The DAgger learners run with their expert's noise std (cartpole_l2o.yaml: 2.0, not the
+# tuned MPPI's 5); the fine-tuned network must see the distribution it was trained on.
+controller: {noise_std: 2.0}
 train:
   name: ppo
   learner_samples: 2
