@@ -3,7 +3,7 @@
 #   l2o train cartpole_l2o   then   l2o train cartpole_ppo   then   l2o eval cartpole_ppo
 #
 # The policy is the DAgger network (a Gaussian around its gated update, exploration std
-# 0.1 of the mean's input scale); the critic trains alone for the first 2 iterations.
+# 0.03 of the mean's input scale); the critic trains alone for the first 2 iterations.
 # Rollouts run in 2 worker processes (TorchRL MultiSyncCollector); the dataset is the
 # same with 1 (collection.backend=local, collection.workers=1) or on Ray
 # (collection.backend=ray).
@@ -19,10 +19,14 @@ train:
   episodes: 16
   epochs: 4
   minibatch: 256
-  lr: 3.0e-5
+  # Chosen on the 30 validation episodes (2026-12-13, DAgger M=2 alone: 70 %): exploration
+  # std 0.1 at lr 3e-5 -> 30 % and 26.7 % (seeds 0, 1), std 0.1 at lr 1e-5 -> 10 %,
+  # std 0.03 at lr 1e-5 -> 90 %. A wide exploration std walks the pretrained policy off
+  # the states it balances in; 0.03 explores around what DAgger already does.
+  lr: 1.0e-5
   critic_lr: 1.0e-3
   critic_warmup: 2
-  init_std: 0.1
+  init_std: 0.03
   reward_scale: 0.01
   collection: {workers: 2, backend: multiprocess}
 eval:
