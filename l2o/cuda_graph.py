@@ -102,7 +102,7 @@ class CudaGraphController(TensorDictModuleBase):
     def __init__(self, controller: MPCController, warmup: int = 3, clone_outputs: bool = True):
         super().__init__()
         rule = controller.update_rule
-        if not getattr(rule, "capturable", True):
+        if not rule.capturable:
             raise ConfigError(
                 f"cuda_graph: update rule {type(rule).__name__} has capturable = False; use "
                 "the eager MPCController with it, or a capturable rule (mppi, cem, learned)"

@@ -55,6 +55,10 @@ class UpdateRule(Component, TensorDictModuleBase):
     kind: ClassVar[str] = "updates"
     #: True for rules that accept any number of samples (False: trained for ``num_samples``).
     any_num_samples: ClassVar[bool] = True
+    #: True when ``_update`` makes no host synchronisation (no ``.item()``, no Python
+    #: branch on tensor values), so :class:`l2o.cuda_graph.CudaGraphController` can capture
+    #: it in a CUDA graph; a plugin rule that syncs sets this to False.
+    capturable: ClassVar[bool] = True
 
     def __init__(self, config, num_samples: int, horizon: int, action_dim: int):
         TensorDictModuleBase.__init__(self)
