@@ -102,11 +102,28 @@ def load_config(source: str | Path | Mapping | ExperimentConfig, overrides=()) -
             else:
                 names = ", ".join(sorted(p.stem for p in CONFIG_DIR.glob("*.yaml")))
                 raise ConfigError(f"config {str(source)!r} not found; built-in configs: {names}")
-        raw = load_yaml(path)
+        raw = _anchor_tuned_paths(load_yaml(path), path.parent)
         include = raw.pop("include", None)
         if include is not None:
             raw = merge(load_config(path.parent / include), raw)
     return apply_overrides(raw, list(overrides))
+
+
+def _anchor_tuned_paths(raw: dict, folder: Path) -> dict:
+    """Make a file's relative ``eval.tuned`` paths (its own and its methods') absolute when
+    they name a file beside it, so they still resolve once another config includes it.
+    Paths that exist from the working directory, or not yet at all, are left as written."""
+    evaluation = raw.get("eval") if isinstance(raw, dict) else None
+    if not isinstance(evaluation, dict):
+        return raw
+    holders = [evaluation, *(m for m in (evaluation.get("methods") or {}).values())]
+    for holder in holders:
+        value = holder.get("tuned") if isinstance(holder, dict) else None
+        if isinstance(value, str) and not Path(value).is_absolute() and not Path(value).is_file():
+            beside = folder / value
+            if beside.is_file():
+                holder["tuned"] = str(beside)
+    return raw
 
 
 def experiment_config(source, overrides=()) -> ExperimentConfig:

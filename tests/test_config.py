@@ -302,3 +302,17 @@ def test_overrides_and_files_read_exponent_floats(tmp_path):
     assert isinstance(load_yaml(path)["lr"], float)
     overridden = apply_overrides({"train": {"lr": 1.0}}, ["train.lr=1e-5"])
     assert overridden["train"]["lr"] == 1e-5
+
+
+def test_included_config_keeps_its_tuned_file(tmp_path):
+    """A user config elsewhere that includes a built-in still finds the built-in's tuned
+    MPPI file (``eval.tuned`` is relative to the file that wrote it)."""
+    from pathlib import Path
+
+    from l2o.api import CONFIG_DIR, load_config
+
+    user = tmp_path / "mine.yaml"
+    user.write_text(f"include: {CONFIG_DIR / 'cartpole.yaml'}\neval: {{episodes: 3}}\n")
+    raw = load_config(user)
+    assert Path(raw["eval"]["tuned"]) == CONFIG_DIR / "tuned" / "cartpole.yaml"
+    assert raw["eval"]["episodes"] == 3
