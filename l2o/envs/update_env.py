@@ -21,6 +21,7 @@ runs episodes ``offset + (first_reset + r) * stride + [0, B)``.
 
 Observation keys (B envs, H horizon, A action dim, N' candidates, M' observed costs):
 ``state`` (B, S); ``mean``, ``cov`` (B, H, A) the shifted warm start; ``costs`` (B, M');
+the task's context keys (e.g. ``goal`` (B, 3)), as the plant emits them;
 ``extra_controls`` (B, X, H, A) the X appended candidates (shifted mean / previous best;
 absent when X = 0); ``policy_noise`` (B, H * A) and ``mix_uniform`` (B,) per-episode draws
 for a stochastic policy, ``mix_episode`` (B,) one draw per episode; ``episode`` (B,),
@@ -133,7 +134,8 @@ class UpdateEnv(EnvBase):
         self.horizon, self.action_dim = c.horizon, self.ctrl.action_dim
         self.length = self.task.episode_length
         b, h, a = num_envs, self.horizon, self.action_dim
-        s = self.plant.dynamics.state_dim
+        s = self.plant.observation_spec["state"].shape[-1]
+        self.state_dim = s
         d = h * a
         f32 = torch.float32
         obs = {
@@ -147,6 +149,12 @@ class UpdateEnv(EnvBase):
             "episode": Unbounded(shape=(b,), dtype=torch.int64, device=device),
             "step_count": Unbounded(shape=(b, 1), dtype=torch.int64, device=device),
         }
+        # The task's per-episode context (goal, obstacles) rides along, so that a trainer
+        # judges success and costs with each episode's own context.
+        self.context_keys = tuple(self.task.context_keys)
+        for key in self.context_keys:
+            ctx = self.plant.observation_spec[key]
+            obs[key] = Unbounded(shape=ctx.shape, dtype=ctx.dtype, device=device)
         if self.extras:
             obs["extra_controls"] = Unbounded(
                 shape=(b, self.extras, h, a), dtype=f32, device=device
@@ -192,6 +200,8 @@ class UpdateEnv(EnvBase):
             "episode": self._episodes.to(self.device),
             "step_count": steps,
         }
+        for key in self.context_keys:
+            out[key] = plant_td.get(key)
         if self.extras:
             out["extra_controls"] = controls[:, self.n :]
         if self.spec_.label:

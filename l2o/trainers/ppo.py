@@ -65,6 +65,23 @@ logger = logging.getLogger(__name__)
 logging.getLogger("torchrl").setLevel(logging.WARNING)
 
 
+def episode_record(data: TensorDictBase, states: torch.Tensor, context_keys) -> TensorDict:
+    """The (E, T + 1) episode record that ``Task.success`` reads: the visited states and,
+    under ``record``, each episode's own context (goal, obstacles) from the collected data."""
+    record = TensorDict({"state": states}, batch_size=states.shape[:2])
+    if context_keys:
+        steps = states.shape[1]
+        first = {k: data.get(k)[:, :1] for k in context_keys}
+        record.set(
+            "record",
+            TensorDict(
+                {k: v.expand(v.shape[0], steps, *v.shape[2:]) for k, v in first.items()},
+                batch_size=states.shape[:2],
+            ),
+        )
+    return record
+
+
 def _seed(*parts: int) -> int:
     """A 63-bit seed from integers (stable across processes)."""
     value = 0
@@ -312,7 +329,7 @@ class PPOTrainer(Trainer):
         )
         probe = UpdateEnv(self.env_spec, 1)  # dimensions, and a config check up front
         self.horizon, self.action_dim = probe.horizon, probe.action_dim
-        self.extras, self.state_dim = probe.extras, probe.plant.dynamics.state_dim
+        self.extras, self.state_dim = probe.extras, probe.state_dim
         self.plugin = "learned"
         self.out = self.run_dir / f"M{self.m}"
         self.sampler = None
@@ -492,7 +509,7 @@ class PPOTrainer(Trainer):
         collect_s = time.perf_counter() - it_start
         episode_cost = -data.get(("next", "reward")).sum((1, 2))
         states = torch.cat([data.get("state")[:, :1], data.get(("next", "state"))], 1)
-        success = self.task.success(TensorDict({"state": states}, batch_size=[states.shape[0]]))
+        success = self.task.success(episode_record(data, states, self.task.context_keys))
         if not bool(critic.module.fitted):
             critic.module.fit_normalizer(data.get("state").reshape(-1, self.state_dim))
         self._last_rows = data.select("state", "mean", "cov").reshape(-1)

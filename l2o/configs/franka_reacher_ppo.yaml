@@ -1,0 +1,33 @@
+# PPO fine-tuning of the Franka Reacher DAgger learners at M = 8 and M = 4 samples (issue 7;
+# the recipe of cartpole_ppo.yaml, see l2o/trainers/ppo.py). Needs the DAgger run first:
+#   l2o train franka_reacher_l2o_slow
+#   l2o train franka_reacher_ppo                         (M = 8)
+#   l2o train franka_reacher_ppo train.learner_samples=4 --run-dir runs/train_franka_reacher_ppo_m4
+#   l2o eval franka_reacher_ppo
+#
+# The policy is the DAgger network (a Gaussian around its gated update); the reward is minus
+# the end effector's distance to the goal in metres (the plant's reward), times
+# reward_scale; the critic trains alone for the first 2 iterations.
+include: franka_reacher.yaml
+train:
+  name: ppo
+  learner_samples: 8
+  init_checkpoint: runs/train_franka_reacher_l2o_slow/M{num_samples}/final.pt
+  iterations: 20
+  episodes: 16
+  epochs: 4
+  minibatch: 256
+  lr: 1.0e-5
+  critic_lr: 1.0e-3
+  critic_warmup: 2
+  init_std: 0.03
+  reward_scale: 0.1
+  collection: {workers: 1, backend: local}
+eval:
+  samples: [8, 4]
+  episodes: 30
+  methods:
+    mppi: {}
+    dagger: {tuned: runs/train_franka_reacher_l2o_slow/learned.yaml, samples: [8, 4]}
+    dagger_ppo: {tuned: runs/train_franka_reacher_ppo/learned.yaml, samples: [8]}
+    dagger_ppo_m4: {tuned: runs/train_franka_reacher_ppo_m4/learned.yaml, samples: [4]}
