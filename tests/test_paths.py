@@ -90,3 +90,18 @@ def test_obstacles_decoded_from_a_packed_world(tmp_path):
         "runs": {"a@2": {"path": [path, path], "success": [True, False]}},
     }
     assert plot_paths(result, tmp_path / "o.png").is_file()
+
+
+def test_generalization_split_draws_three_obstacles():
+    config = experiment_config("franka_obstacles", TINY)
+    result = run_paths(config, parse_methods("mppi@16"), [0], CONFIG_DIR, split="generalization")
+    task = result["task"]
+    assert result["seed"] == task.generalization_seed
+    assert len(obstacles_of(result["contexts"], 0)) == task.config.generalization_count == 3
+    test = run_paths(config, parse_methods("mppi@16"), [0], CONFIG_DIR)
+    assert len(obstacles_of(test["contexts"], 0)) == task.config.obstacles.count == 2
+    with pytest.raises(ConfigError, match="choose test, validation or generalization"):
+        run_paths(config, parse_methods("mppi@16"), [0], CONFIG_DIR, split="train")
+    cartpole = experiment_config("cartpole", ["task.episode_length=3"])
+    with pytest.raises(ConfigError, match="no generalization set"):
+        run_paths(cartpole, parse_methods("mppi@4"), [0], CONFIG_DIR, split="generalization")

@@ -22,7 +22,11 @@ def add_parser(sub) -> None:
         help="comma-separated METHOD@N (METHOD from eval.methods; default mppi@64,mppi@16)",
     )
     q.add_argument("--episodes", default="0,1,2", help="episode indices of the seed (0,1,2)")
-    q.add_argument("--split", default="test", help="test (default) or validation seed")
+    q.add_argument(
+        "--split",
+        default="test",
+        help="test (default), validation or generalization (the held-out set, if the task has one)",
+    )
     q.add_argument("--title", help="figure title (default: task version, split and seed)")
     q.add_argument(
         "--out", help="PNG path (default: OUTPUT_DIR/paths_<task>.png); a .json goes beside it"

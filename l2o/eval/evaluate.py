@@ -113,6 +113,20 @@ def _method_samples(method: str, eval_cfg: EvalConfig) -> list[int]:
     return own
 
 
+def split_seed(task, split: str, key: str = "eval.split") -> int:
+    """The episode seed of ``split`` (test, validation or generalization) of ``task``."""
+    if split == "generalization":
+        seed = getattr(task, "generalization_seed", None)
+        if seed is None:
+            raise ConfigError(f"{key}: task {task.name!r} has no generalization set")
+        return seed
+    if split not in ("test", "validation"):
+        raise ConfigError(
+            f"{key}: {split!r} is not valid; choose test, validation or generalization"
+        )
+    return getattr(task.seeds, split)
+
+
 def evaluate(
     config: ExperimentConfig,
     base_dir: Path | None = None,
@@ -124,12 +138,7 @@ def evaluate(
 
     eval_cfg: EvalConfig = build(EvalConfig, config.eval, prefix="eval")
     task = make_task(config)
-    if eval_cfg.split == "generalization":
-        seed = getattr(task, "generalization_seed", None)
-        if seed is None:
-            raise ConfigError(f"eval.split: task {task.name!r} has no generalization set")
-    else:
-        seed = getattr(task.seeds, eval_cfg.split)
+    seed = split_seed(task, eval_cfg.split, "eval.split")
     pairs = [
         (m, n)
         for m in eval_cfg.methods

@@ -86,13 +86,11 @@ def run_paths(
     bool list, "metrics": name -> list}``.
     """
     from l2o.api import build_controller, experiment_config, make_task
-    from l2o.eval.evaluate import method_config
+    from l2o.eval.evaluate import method_config, split_seed
     from l2o.eval.rollout import run_episodes
 
     task = make_task(config)
-    if split not in ("test", "validation"):
-        raise ConfigError(f"--split: {split!r} is not valid; choose test or validation")
-    seed = getattr(task.seeds, split)
+    seed = split_seed(task, split, "--split")
     available = (config.eval or {}).get("methods", {"mppi": {}})
     controllers = {}
     for spec in methods:
