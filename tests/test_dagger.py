@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -147,7 +148,15 @@ def test_tiny_dagger_run_lowers_validation_loss(tmp_path):
     raw = method_config(trainer.experiment, {"tuned": str(tmp_path / "learned.yaml")}, 2, None)
     ctrl = build_controller(experiment_config(raw))
     assert isinstance(ctrl.update_rule, LearnedUpdate)
-    assert overrides["samples"][2]["config"]["update"]["checkpoint"] == str(final.resolve())
+    # Stored relative to the run directory and resolved beside learned.yaml, so the run
+    # directory can move whole.
+    assert overrides["samples"][2]["config"]["update"]["checkpoint"] == "M2/final.pt"
+    assert raw["update"]["checkpoint"] == str(tmp_path / "M2" / "final.pt")
+    moved = tmp_path.parent / (tmp_path.name + "_moved")
+    shutil.copytree(tmp_path, moved)
+    raw = method_config(trainer.experiment, {"tuned": str(moved / "learned.yaml")}, 2, None)
+    assert raw["update"]["checkpoint"] == str(moved / "M2" / "final.pt")
+    assert isinstance(build_controller(experiment_config(raw)).update_rule, LearnedUpdate)
 
 
 def test_bc_uses_expert_data_only(tmp_path):

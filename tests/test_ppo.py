@@ -67,7 +67,7 @@ def test_ppo_loss_decreases_and_the_policy_moves(two_iterations):
     )
     assert isinstance(ctrl.update_rule, LearnedUpdate)
     overrides = (run / "learned.yaml").read_text()
-    assert "learned" in overrides and str(final.resolve()) in overrides
+    assert "learned" in overrides and "checkpoint: M2/final.pt" in overrides
 
 
 def test_ppo_resume_continues_exactly(two_iterations, tmp_path):

@@ -68,7 +68,22 @@ def tuned_overrides(path: str | Path | None, num_samples: int) -> dict[str, Any]
     if num_samples not in per_n:
         have = ", ".join(str(k) for k in sorted(per_n))
         raise ConfigError(f"{path} has no tuned parameters for {num_samples} samples (has {have})")
-    return per_n[num_samples]["config"]
+    return resolve_file_paths(per_n[num_samples]["config"], Path(path).parent)
+
+
+#: Config entries that name a file; in a ``tuned`` / ``learned.yaml`` file a relative one is
+#: relative to that file, so a run directory can be moved or shared whole.
+FILE_KEYS = (("update", "checkpoint"), ("sampler", "checkpoint"))
+
+
+def resolve_file_paths(overrides: dict[str, Any], base: Path) -> dict[str, Any]:
+    """``overrides`` with each relative :data:`FILE_KEYS` entry joined onto ``base``."""
+    out = dict(overrides)
+    for section, key in FILE_KEYS:
+        value = (out.get(section) or {}).get(key) if isinstance(out.get(section), dict) else None
+        if isinstance(value, str) and not Path(value).is_absolute():
+            out[section] = {**out[section], key: str(base / value)}
+    return out
 
 
 def method_config(config: ExperimentConfig, method: dict, num_samples: int, base_dir: Path | None):

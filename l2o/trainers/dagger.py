@@ -42,6 +42,7 @@ from __future__ import annotations
 import copy
 import json
 import logging
+import os
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -749,14 +750,16 @@ class DAggerTrainer(Trainer):
         """``learned.yaml``: per-N overrides in ``l2o tune``'s format (``samples: {N:
         {config: ...}}``), for an eval method's ``tuned`` key."""
         path = self.run_dir / "learned.yaml"
-        data = {
-            "trainer": self.label,
-            "expert_samples": self.n,
-            "samples": {
-                m: {"config": self.eval_overrides(m, p)}
-                for m, p in sorted(finished.items(), reverse=True)
-            },
-        }
+        samples = {}
+        for m, checkpoint in sorted(finished.items(), reverse=True):
+            config = self.eval_overrides(m, checkpoint)
+            # Relative to the run directory (where learned.yaml lives), so the run can move;
+            # l2o eval resolves it beside the file.
+            config["update"]["checkpoint"] = os.path.relpath(
+                checkpoint.resolve(), self.run_dir.resolve()
+            )
+            samples[m] = {"config": config}
+        data = {"trainer": self.label, "expert_samples": self.n, "samples": samples}
         tmp = path.with_suffix(".yaml.tmp")
         tmp.write_text(yaml.safe_dump(data, sort_keys=False))
         tmp.replace(path)

@@ -32,6 +32,7 @@ import copy
 import json
 import logging
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -649,14 +650,19 @@ class PPOTrainer(Trainer):
         controller = {
             k: v for k, v in full.items() if k not in ("num_samples", "extra", "record_samples")
         }
+        # Relative to the run directory (where learned.yaml lives): the run can move.
+        rel = os.path.relpath(final.resolve(), self.run_dir.resolve())
+        sampler = copy.deepcopy(self.env_spec.experiment["sampler"])
+        if "checkpoint" in sampler:  # a learned sample set
+            sampler["checkpoint"] = os.path.relpath(sampler["checkpoint"], self.run_dir.resolve())
         data = {
             "trainer": self.label,
             "samples": {
                 self.m: {
                     "config": {
                         "controller": controller,
-                        "sampler": copy.deepcopy(self.env_spec.experiment["sampler"]),
-                        "update": {"name": self.plugin, "checkpoint": str(final.resolve())},
+                        "sampler": sampler,
+                        "update": {"name": self.plugin, "checkpoint": rel},
                     }
                 }
             },
