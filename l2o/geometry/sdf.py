@@ -214,6 +214,16 @@ def world_sdf_kernel(
     out[b, i] = world_sdf_wp(points[b, i], b, oint, ofl, grid)
 
 
+@wp.func
+def add_hinge(total: float, clearance: float, activation: float, reduce_max: int) -> float:
+    """The collision cost so far after one more sphere with ``clearance`` (m): the sum (or,
+    with ``reduce_max``, the max) of the hinges max(0, activation - clearance)."""
+    h = wp.max(activation - clearance, 0.0)
+    if reduce_max != 0:
+        return wp.max(total, h)
+    return total + h
+
+
 @wp.kernel
 def sphere_collision_kernel(
     centers: wp.array3d(dtype=wp.vec3),
@@ -236,11 +246,7 @@ def sphere_collision_kernel(
     for k in range(centers.shape[2]):
         c = world_sdf_wp(centers[b, t, k], b, oint, ofl, grid) - radii[k]
         worst = wp.min(worst, c)
-        h = wp.max(activation - c, 0.0)
-        if reduce_max != 0:
-            total = wp.max(total, h)
-        else:
-            total = total + h
+        total = add_hinge(total, c, activation, reduce_max)
     cost[b, t] = weight * total
     clearance[b, t] = worst
 
@@ -285,11 +291,7 @@ def chain_sphere_collision_kernel(
         while k < num and sphere_link[k] == j:
             d = world_sdf_wp(pos + rot * sphere_center[k], b, oint, ofl, grid) - radii[k]
             worst = wp.min(worst, d)
-            h = wp.max(activation - d, 0.0)
-            if reduce_max != 0:
-                total = wp.max(total, h)
-            else:
-                total = total + h
+            total = add_hinge(total, d, activation, reduce_max)
             k = k + 1
     cost[b, t] = weight * total
     clearance[b, t] = worst
