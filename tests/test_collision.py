@@ -471,3 +471,60 @@ def test_sphere_world_sampling_follows_its_distribution_and_seed():
     assert len(sample_sphere_world(cfg, torch.Generator().manual_seed(3), count=3)) == 3
     with pytest.raises(ConfigError, match="radius_low"):
         SphereWorldConfig(radius_low=0.2, radius_high=0.1)
+
+
+# -- CUDA (device machine) ---------------------------------------------------------------------------
+@pytest.mark.gpu
+def test_cuda_collision_kernels_match_cpu_and_fcl(mesh_files):
+    """The Warp SDF and both sphere-collision kernels on CUDA against the same kernels on
+    CPU (float32 agreement), and the CUDA verdict against FCL outside the 1 cm band."""
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA device")
+    _device_matches_cpu_and_fcl(torch.device("cuda"), mesh_files)
+
+
+def _device_matches_cpu_and_fcl(cuda: torch.device, mesh_files) -> None:
+    rng = np.random.default_rng(8)
+    worlds = [_random_primitive_world(rng, 6) for _ in range(8)]
+    mesh = {"type": "mesh", "path": mesh_files["ico"], "center": [0.4, 0.2, 0.5], "scale": 1.5}
+    worlds.append(World((obstacle_from_spec(mesh), Sphere((-0.3, 0.4, 0.4), 0.1))))
+    pack = pack_worlds(worlds)
+    pack_cuda = pack.to(cuda)
+    model = load_panda()
+    radii = torch.as_tensor(model.sphere_radius)
+    qs = rng.uniform(model.q_min, model.q_max, size=(len(worlds), 200, 7))
+    centers = SphereFK(model, dtype=torch.float64)(torch.as_tensor(qs)).float()  # (W, Q, K, 3)
+
+    points = centers.reshape(len(worlds), -1, 3)
+    torch.testing.assert_close(
+        world_sdf(points.to(cuda), pack_cuda).cpu(), world_sdf(points, pack), atol=1e-5, rtol=0
+    )
+    for reduce in ("sum", "max"):
+        cpu_cost, cpu_clear = sphere_collision(centers, radii, pack, 0.05, 5.0, reduce)
+        gpu_cost, gpu_clear = sphere_collision(
+            centers.to(cuda), radii, pack_cuda, 0.05, 5.0, reduce
+        )
+        torch.testing.assert_close(gpu_cost.cpu(), cpu_cost, atol=1e-4, rtol=1e-5)
+        torch.testing.assert_close(gpu_clear.cpu(), cpu_clear, atol=1e-5, rtol=0)
+
+    # the fused kernel (forward kinematics inside) on CUDA
+    states = torch.cat(
+        [torch.as_tensor(qs), torch.zeros(*qs.shape[:2], 15, dtype=torch.float64)], -1
+    )
+    states = states[:, :, None].expand(-1, -1, 2, -1).float()  # (W, Q, 2, S): two steps each
+    cost = SphereCollisionCost(SphereCollisionConfig())
+    torch.testing.assert_close(
+        cost.running(states.to(cuda), None, pack_cuda).cpu(),
+        cost.running(states, None, pack),
+        atol=1e-3,
+        rtol=1e-5,
+    )
+
+    # the CUDA verdict against FCL
+    _, clear = sphere_collision(centers.to(cuda), radii, pack_cuda, activation=0.0)
+    warp_hit = (clear < 0).cpu().numpy().reshape(-1)
+    fcl = [FclChecker(world, model).check_many(qs[w]) for w, world in enumerate(worlds)]
+    fcl_hit = np.concatenate([c for c, _ in fcl])
+    outside = np.abs(np.concatenate([d for _, d in fcl])) >= BAND
+    assert outside.sum() >= 1500 and 0.1 < fcl_hit[outside].mean() < 0.9
+    assert (warp_hit[outside] == fcl_hit[outside]).mean() >= 0.999
