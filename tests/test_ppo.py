@@ -153,3 +153,22 @@ def test_ppo_trains_the_sample_set_jointly(tmp_path):
     assert "samples_it0.pt" in (tmp_path / "learned.yaml").read_text()
     with pytest.raises(ConfigError, match="learned"):
         _trainer(tmp_path / "x", sampler_steps=3)
+
+
+def test_ppo_keeps_the_validation_best_iterate(tmp_path):
+    """select_every=1: every iterate is validated; final.pt is the best one's network (by
+    success, then cost), recomputed here from the recorded checks."""
+    final = _trainer(tmp_path, iterations=3, select_every=1, select_episodes=3).fit()
+    history = load_checkpoint(tmp_path / "M2" / "checkpoint.pt")["history"]
+    checks = [(r["val_success"], -r["val_cost"]) for r in history]
+    assert len(checks) == 3 and len(set(checks)) > 1  # the iterates differ on validation
+    best = max(range(3), key=lambda k: checks[k])
+    data = load_checkpoint(final)
+    assert data["selected_iteration"] == best
+    kept = load_checkpoint(tmp_path / "M2" / "best.pt")["model"]
+    for key in kept:
+        torch.testing.assert_close(data["model"][key], kept[key], rtol=0, atol=0, msg=key)
+    # The check is the learner's own test-time controller on the validation episodes.
+    trainer = _trainer(tmp_path / "again", iterations=3, select_every=1, select_episodes=3)
+    success, cost = trainer.validate(tmp_path / "M2" / "best.pt")
+    assert (success, -cost) == checks[best]

@@ -22,6 +22,11 @@ train:
   critic_warmup: 2
   init_std: 0.03
   reward_scale: 0.1
+  # final.pt = the iterate with the best success on the 30 validation episodes, checked
+  # every 2 iterations (the training episodes' success swings by 20-30 points between
+  # iterations; the last iterate is kept in policy.pt).
+  select_every: 2
+  select_episodes: 30
   collection: {workers: 1, backend: local}
 eval:
   samples: [8, 4]

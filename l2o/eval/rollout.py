@@ -35,9 +35,11 @@ def run_episodes(
             ``context_keys`` (always kept, so ``task.success`` can read e.g. the goal).
 
     Returns:
-        the episode record, batch (B, T): ``state`` (B, T + 1, S) with the initial state
-        first, ``action`` (B, T, A), ``cost`` (B, T) the model cost of the applied
-        plan's best sample, and every key in ``record`` (B, T + 1, ...);
+        the episode record, batch (B,): ``state`` (B, T + 1, S) with the initial state
+        first, ``action`` (B, T, A), ``episode_cost`` (B,) minus the summed plant reward,
+        ``steps`` (B, T) with ``action``, ``reward`` and ``all_nonfinite`` per step, and
+        ``record`` (B, T + 1) with ``state``, the task's context keys and every key in
+        ``record``;
         timing: ``step_time_s`` mean wall-clock per controller step (all B together;
         the first step is excluded as warm-up),
         ``step_time_per_env_s`` that divided by B.

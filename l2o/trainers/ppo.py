@@ -286,6 +286,13 @@ class PPOConfig:
     """Seeds shuffling and initial weights (episodes come from the task's seeds)."""
     collection: dict = field(default_factory=dict)
     """:class:`l2o.collection.CollectionConfig` fields (workers, backend, retries...)."""
+    select_every: int = 0
+    """Every this many iterations (and after the last), run the policy's location on
+    ``select_episodes`` validation episodes and keep the best iterate (highest success,
+    then lowest mean episode cost) as ``final.pt``; the last iterate stays in
+    ``policy.pt``. 0: ``final.pt`` is the last iterate."""
+    select_episodes: int = 30
+    """Validation episodes per selection check (episodes 0.. of the task's validation seed)."""
     sampler_steps: int = 0
     """With ``sampler: {name: learned}``: Adam steps on the sample set's knots after each
     iteration (:func:`l2o.samplers.learned.sample_set_loss` on the iteration's states and
@@ -483,23 +490,59 @@ class PPOTrainer(Trainer):
                 if sampler_opt is not None:
                     record.update(self.sampler_iteration(k, sampler_opt))
                     collector.set_spec(self.env_spec)  # the next iteration uses the new set
+                if cfg.select_every and (
+                    (k + 1) % cfg.select_every == 0 or k == cfg.iterations - 1
+                ):
+                    record.update(self.select(k, net, history))
                 history.append(record)
                 self._checkpoint(
                     k, net, policy, critic, actor_opt, critic_opt, history, sampler_opt
                 )
         finally:
             collector.close()
-        final = atomic_save(
-            checkpoint_payload(
-                net,
-                self.plugin,
-                {"trainer": self.label, "history": history, "learner_samples": self.m},
-            ),
-            out / "final.pt",
-        )
+        extra = {"trainer": self.label, "history": history, "learner_samples": self.m}
+        if cfg.select_every:
+            best = torch.load(out / "best.pt", map_location="cpu", weights_only=False)
+            net = UpdateNet(NetSpec(**best["meta"]))
+            net.load_state_dict(best["model"])
+            extra["selected_iteration"] = best["iteration"]
+            logger.info("PPO M=%d: final.pt = iteration %d (validation)", self.m, best["iteration"])
+        final = atomic_save(checkpoint_payload(net, self.plugin, extra), out / "final.pt")
         (out / "history.json").write_text(json.dumps(history, indent=1))
         self.write_overrides(final)
         return final
+
+    def validate(self, checkpoint: Path) -> tuple[float, float]:
+        """(success rate, mean episode cost) of the network in ``checkpoint`` acting with its
+        location (as at test time) on the first ``select_episodes`` validation episodes."""
+        from l2o.api import build_controller
+        from l2o.eval.evaluate import method_config
+        from l2o.eval.rollout import run_episodes
+
+        method = {**self.eval_overrides(checkpoint), "tuned": None}
+        raw = method_config(self.experiment, method, self.m, None)
+        config = experiment_config(raw)
+        ctrl = build_controller(config, task=self.task)
+        n, seed = self.config.select_episodes, self.task.seeds.validation
+        episode, _ = run_episodes(ctrl, self.task, n, seed, config.device)
+        success = float(self.task.success(episode).float().mean())
+        return success, float(episode.get("episode_cost").mean())
+
+    def select(self, k: int, net: UpdateNet, history: list[dict]) -> dict:
+        """Validate iterate k; keep it in ``best.pt`` if it beats every earlier check."""
+        path = atomic_save(
+            checkpoint_payload(net, self.plugin, {"iteration": k}), self.out / "candidate.pt"
+        )
+        success, cost = self.validate(path)
+        earlier = [(r["val_success"], -r["val_cost"]) for r in history if "val_success" in r]
+        better = not earlier or (success, -cost) > max(earlier)
+        if better or not (self.out / "best.pt").is_file():
+            path.replace(self.out / "best.pt")
+        logger.info(
+            "PPO M=%d it %d: validation success %.0f%%, cost %.1f%s",
+            self.m, k, 100 * success, cost, " (best so far)" if better else "",
+        )  # fmt: skip
+        return {"val_success": success, "val_cost": cost, "val_best": better}
 
     def iteration(self, k, collector, loss_fn, gae, policy, critic, actor_opt, critic_opt):
         """Collect E episodes, then ``epochs`` passes of minibatch PPO; returns the record."""
@@ -641,32 +684,31 @@ class PPOTrainer(Trainer):
         )
         atomic_save(checkpoint_payload(net, self.plugin, {"iteration": k}), self.out / "policy.pt")
 
-    def write_overrides(self, final: Path) -> Path:
-        """``learned.yaml``: the per-N overrides (``l2o tune``'s format) that evaluate the
-        fine-tuned network at M samples with this experiment's controller and sampler."""
+    def eval_overrides(self, checkpoint: Path) -> dict:
+        """Config overrides that run the network in ``checkpoint`` at M samples with this
+        experiment's controller and sampler (absolute paths)."""
         from l2o.api import controller_config
 
         full = to_dict(controller_config(self.experiment, self.task))
         controller = {
             k: v for k, v in full.items() if k not in ("num_samples", "extra", "record_samples")
         }
-        # Relative to the run directory (where learned.yaml lives): the run can move.
-        rel = os.path.relpath(final.resolve(), self.run_dir.resolve())
-        sampler = copy.deepcopy(self.env_spec.experiment["sampler"])
-        if "checkpoint" in sampler:  # a learned sample set
-            sampler["checkpoint"] = os.path.relpath(sampler["checkpoint"], self.run_dir.resolve())
-        data = {
-            "trainer": self.label,
-            "samples": {
-                self.m: {
-                    "config": {
-                        "controller": controller,
-                        "sampler": sampler,
-                        "update": {"name": self.plugin, "checkpoint": rel},
-                    }
-                }
-            },
+        return {
+            "controller": controller,
+            "sampler": copy.deepcopy(self.env_spec.experiment["sampler"]),
+            "update": {"name": self.plugin, "checkpoint": str(Path(checkpoint).resolve())},
         }
+
+    def write_overrides(self, final: Path) -> Path:
+        """``learned.yaml``: the per-N overrides (``l2o tune``'s format) that evaluate the
+        fine-tuned network at M samples with this experiment's controller and sampler."""
+        config = self.eval_overrides(final)
+        # Relative to the run directory (where learned.yaml lives): the run can move.
+        base = self.run_dir.resolve()
+        config["update"]["checkpoint"] = os.path.relpath(final.resolve(), base)
+        if "checkpoint" in config["sampler"]:  # a learned sample set
+            config["sampler"]["checkpoint"] = os.path.relpath(config["sampler"]["checkpoint"], base)
+        data = {"trainer": self.label, "samples": {self.m: {"config": config}}}
         path = self.run_dir / "learned.yaml"
         tmp = path.with_suffix(".yaml.tmp")
         tmp.write_text(yaml.safe_dump(data, sort_keys=False))
