@@ -3,6 +3,11 @@
 # with the DAgger schedule cut to what one core finishes in about an hour per learner.
 # Run:  l2o train franka_obstacles_l2o   then   l2o eval franka_obstacles_l2o
 #
+# OUTCOME (2026-12-13, measured): training 4402 s on one core of the shared 2-core VM
+# (bootstrap 1689 s); 30 test episodes at M = 16: 26.67 % (tuned MPPI 30.00 %, the paper's
+# L2O 46.67 %), 5 of 30 episodes collided (MPPI none); generalisation set 20.00 % (MPPI
+# 13.33 %). Below MPPI: see the README's Franka Obstacles section for what was learned.
+#
 # As in the paper: expert = MPPI with 512 samples (its parameters pinned here: noise std
 # 0.03, temperature 0.01, tuned/franka_obstacles.yaml's values for N = 512 as of
 # 2026-12-13, which are N = 128's tuned values); learner = the gated update over the whole

@@ -208,7 +208,8 @@ def plot_paths(result: dict[str, Any], path: str | Path, title: str | None = Non
     task = result["task"]
     cols = min(len(episodes), 3)
     rows = (len(episodes) + cols - 1) // cols
-    fig = plt.figure(figsize=(4.6 * cols, 4.4 * rows + 0.6))
+    # At least 8 in wide: one panel must still hold the title and the legend's row.
+    fig = plt.figure(figsize=(max(4.6 * cols, 8.0), 4.4 * rows + 0.6))
     labels = list(runs)
     colour = {label: COLOURS[i % len(COLOURS)] for i, label in enumerate(labels)}
     for j, e in enumerate(episodes):
