@@ -177,3 +177,25 @@ def test_cuda_matches_cpu(warp_model, problem):
     pose, spheres = warp_model.forward_kinematics(state[:, :7].to(dev))
     pose_cpu, spheres_cpu = warp_model.forward_kinematics(state[:, :7])
     torch.testing.assert_close(spheres.cpu(), spheres_cpu, atol=1e-5, rtol=0)
+
+
+@pytest.mark.gpu
+def test_cuda_fk_matches_the_model_on_1000_configurations(warp_model):
+    """Issue 4's FK check on the GPU: the CUDA Warp kernel against the model's own float64
+    FK (which the CPU tests hold to MuJoCo and pytorch-kinematics) to 1e-5 m; mujoco and
+    pytorch-kinematics are not on the device machine."""
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA device")
+    import numpy as np
+
+    from l2o.robots.panda import rot_to_quat_torch
+
+    robot = warp_model.robot
+    q = np.random.default_rng(11).uniform(robot.q_min, robot.q_max, size=(1000, 7))
+    want = robot.fk(q)
+    pose, spheres = warp_model.forward_kinematics(torch.as_tensor(q, device="cuda"))
+    pose, spheres = pose.double().cpu().numpy(), spheres.double().cpu().numpy()
+    assert np.abs(pose[:, :3] - want["ee_pos"]).max() < 1e-5
+    assert np.abs(spheres - want["spheres"]).max() < 1e-5
+    quat = rot_to_quat_torch(torch.as_tensor(want["ee_rot"])).numpy()
+    assert np.abs(1 - np.abs((pose[:, 3:] * quat).sum(-1))).max() < 1e-5  # sign-invariant
