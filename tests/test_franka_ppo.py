@@ -24,6 +24,7 @@ TINY = [
     "train.learner={name: learned, hidden: 16}",
     "train.critic_hidden=16",
     "train.critic_warmup=1",
+    "train.select_every=0",  # only the training iterations call task.success here
 ]
 
 
