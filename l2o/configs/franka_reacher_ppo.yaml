@@ -2,8 +2,14 @@
 # the recipe of cartpole_ppo.yaml, see l2o/trainers/ppo.py). Needs the DAgger run first:
 #   l2o train franka_reacher_l2o_slow
 #   l2o train franka_reacher_ppo                         (M = 8)
-#   l2o train franka_reacher_ppo train.learner_samples=4 --run-dir runs/train_franka_reacher_ppo_m4
+#   l2o train franka_reacher_ppo train.learner_samples=4 train.episodes=32 train.iterations=12 \
+#       --run-dir runs/train_franka_reacher_ppo_m4
 #   l2o eval franka_reacher_ppo
+#
+# At M = 4 the defaults below (16 episodes per iteration, 20 iterations) ended at 3.33 % on
+# the test episodes (DAgger 33.33 %); 32 episodes per iteration for 12 iterations (384
+# episodes in all vs 320, each gradient step on twice the data), chosen on validation
+# among three variants, gave 40.00 % (see docs/rl.md).
 #
 # The policy is the DAgger network (a Gaussian around its gated update); the reward is minus
 # the end effector's distance to the goal in metres (the plant's reward), times
