@@ -9,7 +9,8 @@
 # At M = 4 the defaults below (16 episodes per iteration, 20 iterations) ended at 3.33 % on
 # the test episodes (DAgger 33.33 %); 32 episodes per iteration for 12 iterations (384
 # episodes in all vs 320, each gradient step on twice the data), chosen on validation
-# among three variants, gave 40.00 % (see docs/rl.md).
+# among three variants, gave 40.00 %; a second training seed of it gave 23.33 %, below
+# DAgger: at 4 samples the gain does not replicate (see docs/rl.md).
 #
 # The policy is the DAgger network (a Gaussian around its gated update); the reward is minus
 # the end effector's distance to the goal in metres (the plant's reward), times
