@@ -46,10 +46,7 @@ class EvalConfig:
     def __post_init__(self):
         if self.episodes < 1:
             raise ConfigError(f"eval.episodes must be >= 1, got {self.episodes}")
-        if self.split not in ("test", "validation", "generalization"):
-            raise ConfigError(
-                f"eval.split: {self.split!r} is not valid; choose test, validation or generalization"
-            )
+        check_split(self.split, "eval.split")
         if not self.samples:
             raise ConfigError("eval.samples must name at least one sample count")
         for n in self.samples:
@@ -57,6 +54,18 @@ class EvalConfig:
                 raise ConfigError(f"eval.samples: sample counts must be >= 1, got {n}")
         if not self.methods:
             raise ConfigError("eval.methods must name at least one method")
+
+
+SPLITS = ("test", "validation", "generalization")
+
+
+def check_split(split: str, key: str) -> str:
+    """``split`` if it is one of :data:`SPLITS`, else a ConfigError naming ``key``."""
+    if split not in SPLITS:
+        raise ConfigError(
+            f"{key}: {split!r} is not valid; choose {', '.join(SPLITS[:-1])} or {SPLITS[-1]}"
+        )
+    return split
 
 
 def tuned_overrides(path: str | Path | None, num_samples: int) -> dict[str, Any]:
@@ -80,7 +89,7 @@ def resolve_file_paths(overrides: dict[str, Any], base: Path) -> dict[str, Any]:
     """``overrides`` with each relative :data:`FILE_KEYS` entry joined onto ``base``."""
     out = dict(overrides)
     for section, key in FILE_KEYS:
-        value = (out.get(section) or {}).get(key) if isinstance(out.get(section), dict) else None
+        value = out[section].get(key) if isinstance(out.get(section), dict) else None
         if isinstance(value, str) and not Path(value).is_absolute():
             out[section] = {**out[section], key: str(base / value)}
     return out
@@ -130,16 +139,12 @@ def _method_samples(method: str, eval_cfg: EvalConfig) -> list[int]:
 
 def split_seed(task, split: str, key: str = "eval.split") -> int:
     """The episode seed of ``split`` (test, validation or generalization) of ``task``."""
-    if split == "generalization":
+    if check_split(split, key) == "generalization":
         seed = getattr(task, "generalization_seed", None)
         if seed is None:
             raise ConfigError(f"{key}: task {task.name!r} has no generalization set")
         return seed
-    if split not in ("test", "validation"):
-        raise ConfigError(
-            f"{key}: {split!r} is not valid; choose test, validation or generalization"
-        )
-    return getattr(task.seeds, split)
+    return getattr(task.seeds, check_split(split, key))
 
 
 def evaluate(

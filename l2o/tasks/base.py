@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
 from l2o.component import Component
@@ -90,6 +90,32 @@ class Task(Component):
     def metrics(self, episode: TensorDictBase) -> dict[str, torch.Tensor]:
         """Extra per-episode statistics, each (B,) (e.g. path length, jerk)."""
         return {}
+
+
+def episode_record(states: torch.Tensor, context: dict[str, torch.Tensor]) -> TensorDict:
+    """The episode record :meth:`Task.success` reads, from the visited states and each
+    episode's fixed context.
+
+    Args:
+        states: (B, T + 1, S) the states of B episodes, the initial one first.
+        context: key -> (B, ...) each episode's context (goal, obstacles), constant within
+            an episode; stored under ``record`` repeated over the T + 1 steps.
+
+    Returns:
+        TensorDict (B,) with ``state`` and, when ``context`` is not empty, ``record``
+        (B, T + 1).
+    """
+    b, steps = states.shape[:2]
+    record = TensorDict({"state": states}, batch_size=[b])
+    if context:
+        record.set(
+            "record",
+            TensorDict(
+                {k: v[:, None].expand(b, steps, *v.shape[1:]) for k, v in context.items()},
+                batch_size=[b, steps],
+            ),
+        )
+    return record
 
 
 @dataclass

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from abc import abstractmethod
 from pathlib import Path
 from typing import Any, ClassVar
@@ -32,3 +33,8 @@ class Trainer(Component):
     @abstractmethod
     def fit(self, resume: bool = False) -> Path:
         """Train; return the path of the final checkpoint (loadable by a config)."""
+
+    def run_relative(self, path: str | Path) -> str:
+        """``path`` relative to the run directory, as ``learned.yaml`` stores checkpoints
+        (``l2o eval`` resolves them beside that file, so a run directory can move whole)."""
+        return os.path.relpath(Path(path).resolve(), self.run_dir.resolve())

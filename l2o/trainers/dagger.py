@@ -42,7 +42,6 @@ from __future__ import annotations
 import copy
 import json
 import logging
-import os
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -60,6 +59,7 @@ from l2o.component import resolve
 from l2o.config import ConfigError, to_dict
 from l2o.controller import MPCController
 from l2o.shift import shift
+from l2o.tasks.base import episode_record
 from l2o.trainers.base import Trainer
 from l2o.updates.learned import LearnedUpdate, atomic_save, checkpoint_payload
 
@@ -410,16 +410,7 @@ class DAggerTrainer(Trainer):
         )
         data.set("episode", (first_episode + arange)[:, None].expand(b, len(rows)).cpu().clone())
         data.set("step", torch.arange(len(rows))[None].expand(b, len(rows)).clone())
-        steps = len(states)
-        record = TensorDict({"state": torch.stack(states, 1)}, batch_size=[b])
-        if context:
-            record.set(
-                "record",
-                TensorDict(
-                    {k: v[:, None].expand(b, steps, *v.shape[1:]) for k, v in context.items()},
-                    batch_size=[b, steps],
-                ),
-            )
+        record = episode_record(torch.stack(states, 1), context)
         self.last_success = float(task.success(record).float().mean())
         return data.reshape(-1).cpu()
 
@@ -755,9 +746,7 @@ class DAggerTrainer(Trainer):
             config = self.eval_overrides(m, checkpoint)
             # Relative to the run directory (where learned.yaml lives), so the run can move;
             # l2o eval resolves it beside the file.
-            config["update"]["checkpoint"] = os.path.relpath(
-                checkpoint.resolve(), self.run_dir.resolve()
-            )
+            config["update"]["checkpoint"] = self.run_relative(checkpoint)
             samples[m] = {"config": config}
         data = {"trainer": self.label, "expert_samples": self.n, "samples": samples}
         tmp = path.with_suffix(".yaml.tmp")

@@ -32,7 +32,6 @@ import copy
 import json
 import logging
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +39,7 @@ from typing import Any
 
 import torch
 import yaml
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
 from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
@@ -52,6 +51,7 @@ from l2o.collection import CollectionConfig, EpisodeCollector
 from l2o.component import resolve
 from l2o.config import ConfigError, build, to_dict
 from l2o.envs.update_env import UpdateEnv, spec_from_experiment
+from l2o.tasks.base import episode_record
 from l2o.trainers.base import Trainer
 from l2o.updates.learned import (
     LearnedUpdate,
@@ -64,23 +64,6 @@ from l2o.updates.learned import (
 
 logger = logging.getLogger(__name__)
 logging.getLogger("torchrl").setLevel(logging.WARNING)
-
-
-def episode_record(data: TensorDictBase, states: torch.Tensor, context_keys) -> TensorDict:
-    """The (E, T + 1) episode record that ``Task.success`` reads: the visited states and,
-    under ``record``, each episode's own context (goal, obstacles) from the collected data."""
-    record = TensorDict({"state": states}, batch_size=states.shape[:2])
-    if context_keys:
-        steps = states.shape[1]
-        first = {k: data.get(k)[:, :1] for k in context_keys}
-        record.set(
-            "record",
-            TensorDict(
-                {k: v.expand(v.shape[0], steps, *v.shape[2:]) for k, v in first.items()},
-                batch_size=states.shape[:2],
-            ),
-        )
-    return record
 
 
 def _seed(*parts: int) -> int:
@@ -553,7 +536,9 @@ class PPOTrainer(Trainer):
         collect_s = time.perf_counter() - it_start
         episode_cost = -data.get(("next", "reward")).sum((1, 2))
         states = torch.cat([data.get("state")[:, :1], data.get(("next", "state"))], 1)
-        success = self.task.success(episode_record(data, states, self.task.context_keys))
+        # Each episode's own context (goal, obstacles), from its first step.
+        context = {k: data.get(k)[:, 0] for k in self.task.context_keys}
+        success = self.task.success(episode_record(states, context))
         if not bool(critic.module.fitted):
             critic.module.fit_normalizer(data.get("state").reshape(-1, self.state_dim))
         self._last_rows = data.select("state", "mean", "cov").reshape(-1)
@@ -703,11 +688,9 @@ class PPOTrainer(Trainer):
         """``learned.yaml``: the per-N overrides (``l2o tune``'s format) that evaluate the
         fine-tuned network at M samples with this experiment's controller and sampler."""
         config = self.eval_overrides(final)
-        # Relative to the run directory (where learned.yaml lives): the run can move.
-        base = self.run_dir.resolve()
-        config["update"]["checkpoint"] = os.path.relpath(final.resolve(), base)
+        config["update"]["checkpoint"] = self.run_relative(final)
         if "checkpoint" in config["sampler"]:  # a learned sample set
-            config["sampler"]["checkpoint"] = os.path.relpath(config["sampler"]["checkpoint"], base)
+            config["sampler"]["checkpoint"] = self.run_relative(config["sampler"]["checkpoint"])
         data = {"trainer": self.label, "samples": {self.m: {"config": config}}}
         path = self.run_dir / "learned.yaml"
         tmp = path.with_suffix(".yaml.tmp")
