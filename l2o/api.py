@@ -234,4 +234,8 @@ def build_controller(
         update_cls, update_cfg = resolve("updates", config.update, "update")
         n_candidates = mpc.num_samples + mpc.include_mean + mpc.include_best
         update = update_cls(update_cfg, n_candidates, mpc.horizon, dynamics.action_dim)
-    return MPCController(mpc, sampler, dynamics, cost, update, task.state_key, task.context_keys)
+    controller = MPCController(
+        mpc, sampler, dynamics, cost, update, task.state_key, task.context_keys
+    )
+    # On the config's device, where run_episodes puts the plant (a no-op on the CPU).
+    return controller.to(config.device) if config.device != "cpu" else controller

@@ -9,7 +9,7 @@ work, Warp kernels included) once per input layout in a ``torch.cuda.CUDAGraph``
 then copies the inputs into the graph's static buffers, replays it and returns its outputs
 in the TensorDict exactly as the eager controller does (same keys, shapes and values)::
 
-    ctrl = build_controller("franka_reacher", num_samples=512, device="cuda")
+    ctrl = build_controller("franka_reacher", ["device=cuda"], num_samples=512)
     graphed = ctrl.cuda_graph()  # or CudaGraphController(ctrl)
     td = graphed.reset(batch_size=1).to("cuda")
     td["state"], td["goal"] = state, goal  # (1, 22), (1, 3) CUDA tensors

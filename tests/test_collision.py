@@ -451,6 +451,30 @@ def test_fcl_path_check_stops_at_a_collision():
     assert not checker.path_collides(qs[~hits])
 
 
+def test_fcl_path_check_agrees_with_the_pairwise_verdicts_on_every_primitive(mesh_files):
+    """The broad-phase path check gives each configuration the pairwise checker's verdict,
+    for spheres, boxes, capsules and meshes together."""
+    model = load_panda()
+    world = World.from_specs(
+        [
+            {"type": "sphere", "center": [0.45, 0.0, 0.5], "radius": 0.12},
+            {
+                "type": "box",
+                "center": [0, 0.45, 0.4],
+                "extents": [0.2, 0.1, 0.3],
+                "quat": [1, 0, 0, 0],
+            },
+            {"type": "capsule", "center": [0, -0.45, 0.4], "radius": 0.05, "length": 0.3},
+            {"type": "mesh", "path": mesh_files["ico"], "center": [-0.45, 0, 0.5]},
+        ]
+    )
+    checker = FclChecker(world, model)
+    qs = np.random.default_rng(11).uniform(model.q_min, model.q_max, size=(300, 7))
+    hits, _ = checker.check_many(qs)
+    assert 20 < hits.sum() < 280  # both verdicts occur
+    assert [checker.path_collides(q[None]) for q in qs] == hits.tolist()
+
+
 # -- random worlds ---------------------------------------------------------------------------------
 def test_sphere_world_sampling_follows_its_distribution_and_seed():
     cfg = SphereWorldConfig()

@@ -49,8 +49,8 @@ TINY = {
 }
 
 
-def tiny_trainer(run_dir, cls=DAggerTrainer, **train):
-    config = experiment_config({**TINY, "train": {**TINY["train"], **train}})
+def tiny_trainer(run_dir, cls=DAggerTrainer, device="cpu", **train):
+    config = experiment_config({**TINY, "device": device, "train": {**TINY["train"], **train}})
     spec = {k: v for k, v in config.train.items() if k != "name"}
     if cls is BCTrainer:  # no DAgger iterations in behaviour cloning
         spec = {k: v for k, v in spec.items() if k not in ("iterations", "rollouts")}
@@ -224,6 +224,62 @@ def test_sigkill_mid_run_then_resume_keeps_every_row_once(tmp_path):
     b = restore_buffer(run / "M2" / "data", rows, rows).storage[:rows]
     assert torch.equal(a["episode"], b["episode"]) and torch.equal(a["step"], b["step"])
     torch.testing.assert_close(a["shifted_mean"], b["shifted_mean"])
+
+
+def test_interrupted_bootstrap_resumes_after_its_last_chunk(tmp_path):
+    """A bootstrap stopped between chunks keeps the committed ones and, resumed, ends with
+    the rows of an uninterrupted bootstrap (same episodes, same data)."""
+    ref = tiny_trainer(tmp_path / "ref")
+    ref_train, ref_val, _, _ = ref.bootstrap(resume=False)
+    trainer = tiny_trainer(tmp_path / "cut")
+    collect, calls = trainer.collect, []
+
+    def stop_at_the_second_chunk(*args, **kwargs):
+        calls.append(args[2])  # first_episode
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return collect(*args, **kwargs)
+
+    trainer.collect = stop_at_the_second_chunk
+    with pytest.raises(KeyboardInterrupt):
+        trainer.bootstrap(resume=False)
+    state = torch.load(tmp_path / "cut" / "bootstrap" / "state.pt", weights_only=False)
+    assert not state["done"] and state["next_episode"] == 4 and state["train_rows"] == 4 * 20
+    resumed = tiny_trainer(tmp_path / "cut")
+    starts = []
+    collect2 = resumed.collect
+    resumed.collect = lambda *a, **k: starts.append(a[2]) or collect2(*a, **k)
+    train, val, n_train, n_val = resumed.bootstrap(resume=True)
+    assert starts == [4]  # only the missing chunk was collected
+    assert (n_train, n_val) == (len(ref_train), len(ref_val))
+    for a, b in ((train, ref_train), (val, ref_val)):
+        x, y = a.storage[: len(b)], b.storage[: len(b)]
+        assert torch.equal(x["episode"], y["episode"]) and torch.equal(x["step"], y["step"])
+        torch.testing.assert_close(x["costs"], y["costs"])
+        torch.testing.assert_close(x["expert_mean"], y["expert_mean"])
+
+
+@pytest.mark.gpu
+def test_tiny_dagger_trains_on_cuda_and_its_learner_matches_on_the_cpu(tmp_path):
+    """The whole DAgger loop on CUDA (expert, plant, learner, Adam); the checkpoint gives
+    the same update on the CPU as on CUDA."""
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA device")
+    trainer = tiny_trainer(tmp_path, device="cuda")
+    final = trainer.fit()
+    history = torch.load(final, weights_only=False)["history"]
+    assert [h["iteration"] for h in history] == [0, 1, 2]
+    assert history[-1]["best_val"] < history[0]["start_val"]
+    raw = method_config(trainer.experiment, {"tuned": str(tmp_path / "learned.yaml")}, 2, None)
+    on_cpu = build_controller(experiment_config({**raw, "device": "cpu"})).update_rule
+    on_gpu = build_controller(experiment_config({**raw, "device": "cuda"})).update_rule
+    assert next(on_gpu.net.parameters()).is_cuda
+    gen = torch.Generator().manual_seed(0)
+    mean, cov = torch.randn(5, 8, 1, generator=gen), torch.full((5, 8, 1), 25.0)
+    costs, controls = torch.rand(5, 4, generator=gen), torch.randn(5, 4, 8, 1, generator=gen)
+    a = on_cpu.update(mean, cov, costs, controls).mean
+    b = on_gpu.update(mean.cuda(), cov.cuda(), costs.cuda(), controls.cuda()).mean
+    torch.testing.assert_close(b.cpu(), a, atol=1e-5, rtol=1e-4)
 
 
 def test_learner_only_rollouts_match_the_learners_own_controller(tmp_path):

@@ -188,6 +188,8 @@ class FclChecker:
         self._meshes = {
             i: o.to_trimesh() for i, o in enumerate(world.obstacles) if isinstance(o, Mesh)
         }
+        self._broadphase = None
+        self._balls = None
 
     def _fcl_object(self, obs):
         fcl = self._fcl
@@ -271,15 +273,78 @@ class FclChecker:
         return np.array([r.collide for r in res], dtype=bool), np.array([r.distance for r in res])
 
     def path_collides(self, qs) -> bool:
-        """Whether any configuration of a path (T, 7) collides (stops at the first)."""
+        """Whether any configuration of a path (T, 7) collides (stops at the first).
+
+        FCL sees only the configurations where some capsule reaches an obstacle's bounding
+        ball (a necessary condition for contact, tested for the whole path at once), in one
+        broad-phase query each (dynamic AABB trees of the capsules and of the obstacles):
+        the pairwise checker's verdicts, at a fraction of its cost on the Obstacles task's
+        paths, which are judged every episode of training and evaluation."""
         fcl = self._fcl
         qs = np.asarray(qs, dtype=np.float64).reshape(-1, 7)
+        if not self._obstacles:
+            return False
         poses = self._poses(qs)
-        for n in range(len(qs)):
+        near = np.flatnonzero(self._may_touch(poses))
+        if not len(near):
+            return False
+        robot, world = self._managers()
+        for n in near:
             for obj, (rot, c, _) in zip(self._capsules, poses):
                 obj.setTransform(fcl.Transform(rot[n], c[n]))
-            for cap in self._capsules:
-                for obs in self._obstacles:
-                    if fcl.collide(cap, obs, fcl.CollisionRequest(), fcl.CollisionResult()):
-                        return True
+            robot.update()
+            data = fcl.CollisionData()
+            robot.collide(world, data, fcl.defaultCollisionCallback)
+            if data.result.is_collision:
+                return True
         return False
+
+    def _may_touch(self, poses) -> np.ndarray:
+        """(N,) bool: some capsule's segment lies within its radius plus an obstacle's
+        bounding-ball radius of that ball's centre (no contact is possible elsewhere)."""
+        centers, reach = self._bounding_balls()  # (O, 3), (O,)
+        out = None
+        for (_, c, half), radius in zip(poses, self._radii):
+            a, ab = c - half, 2.0 * half  # segment start (N, 3) and direction (N, 3)
+            ap = centers[None] - a[:, None]  # (N, O, 3)
+            denom = np.maximum((ab * ab).sum(-1), 1e-18)[:, None]
+            t = np.clip((ap * ab[:, None]).sum(-1) / denom, 0.0, 1.0)  # (N, O)
+            gap = np.linalg.norm(ap - t[..., None] * ab[:, None], axis=-1)
+            hit = (gap <= reach[None] + radius + 1e-6).any(-1)
+            out = hit if out is None else out | hit
+        return out
+
+    def _bounding_balls(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each obstacle's bounding ball: centres (O, 3) and radii (O,), m."""
+        if self._balls is None:
+            centers, reach = [], []
+            for obs in self.world.obstacles:
+                center = np.asarray(obs.center, dtype=np.float64)
+                if isinstance(obs, Sphere):
+                    r = float(obs.radius)
+                elif isinstance(obs, Box):
+                    r = 0.5 * float(np.linalg.norm(obs.extents))
+                elif isinstance(obs, Capsule):
+                    r = 0.5 * float(obs.length) + float(obs.radius)
+                else:  # a mesh lies in the convex hull of its vertices
+                    vertices = np.asarray(obs.to_trimesh().vertices, dtype=np.float64)
+                    r = float(np.linalg.norm(vertices - center, axis=-1).max())
+                centers.append(center)
+                reach.append(r)
+            self._balls = (np.array(centers).reshape(-1, 3), np.array(reach))
+        return self._balls
+
+    def _managers(self):
+        """The capsules' and the obstacles' broad-phase trees, built on first use."""
+        if self._broadphase is None:
+            fcl = self._fcl
+            robot, world = (
+                fcl.DynamicAABBTreeCollisionManager(),
+                fcl.DynamicAABBTreeCollisionManager(),
+            )
+            robot.registerObjects(self._capsules)
+            world.registerObjects(self._obstacles)
+            robot.setup()
+            world.setup()
+            self._broadphase = (robot, world)
+        return self._broadphase

@@ -142,6 +142,9 @@ class DAggerConfig(ImitationConfig):
     """"bootstrap": the validation set is the held-out bootstrap episodes only, fixed (the
     paper); "aggregate": the last ``val_fraction`` of every iteration's episodes are held
     out too, so model selection also sees the states the learner visits."""
+    rollout_success: bool = True
+    """Judge each iteration's rollouts with the task's success check and log the rate
+    (Franka Obstacles' FCL path check costs ~0.1 s per episode; off: logged as "-")."""
 
     def __post_init__(self):
         super().__post_init__()
@@ -294,6 +297,7 @@ class DAggerTrainer(Trainer):
         m: int | None,
         generator: torch.Generator,
         desc: str = "collect",
+        judge: bool = True,
     ) -> TensorDict:
         """Run ``num_episodes`` episodes as one batch; return their rows, (B * T,).
 
@@ -305,6 +309,8 @@ class DAggerTrainer(Trainer):
             learner: the learned rule (needed when beta < 1).
             m: the learner's sample count M.
             generator: draws the mixing decisions.
+            judge: set ``last_success`` to the episodes' success rate (False: None; the
+                bootstrap skips it, as FCL-judged success costs seconds per batch).
         """
         ctrl: MPCController = self.expert
         task = self.task
@@ -410,8 +416,10 @@ class DAggerTrainer(Trainer):
         )
         data.set("episode", (first_episode + arange)[:, None].expand(b, len(rows)).cpu().clone())
         data.set("step", torch.arange(len(rows))[None].expand(b, len(rows)).clone())
-        record = episode_record(torch.stack(states, 1), context)
-        self.last_success = float(task.success(record).float().mean())
+        self.last_success = None
+        if judge:
+            record = episode_record(torch.stack(states, 1), context)
+            self.last_success = float(task.success(record).float().mean())
         return data.reshape(-1).cpu()
 
     # -- bootstrap (shared by every M) ---------------------------------------------------
@@ -421,24 +429,32 @@ class DAggerTrainer(Trainer):
         state_path = root / "state.pt"
         n_train, n_val = self.bootstrap_split()
         t = self.episode_length
-        if state_path.is_file():
-            state = torch.load(state_path, weights_only=False)
-            if state.get("done"):
-                train = restore_buffer(root / "train", n_train * t, state["train_rows"])
-                val = restore_buffer(root / "val", n_val * t, state["val_rows"])
-                return train, val, state["train_rows"], state["val_rows"]
-        # Incomplete or absent: collect from scratch (bootstrap rows are committed at once).
-        if root.exists():
-            shutil.rmtree(root)
-        root.mkdir(parents=True)
-        train = make_buffer(root / "train", n_train * t)
-        val = make_buffer(root / "val", n_val * t)
         seed = self.task.seeds.train
         chunk = self.config.rollout_batch
         total = n_train + n_val
-        start = time.perf_counter()
-        generator = torch.Generator().manual_seed(_seed(self.config.seed, 0))
-        for first in range(0, total, chunk):
+        state = torch.load(state_path, weights_only=False) if state_path.is_file() else None
+        if state is not None and state.get("done"):
+            train = restore_buffer(root / "train", n_train * t, state["train_rows"])
+            val = restore_buffer(root / "val", n_val * t, state["val_rows"])
+            return train, val, state["train_rows"], state["val_rows"]
+        if state is not None and state.get("chunk") == chunk and state.get("total") == total:
+            # Interrupted: keep the committed chunks, collect the rest.
+            train = restore_buffer(root / "train", n_train * t, state["train_rows"])
+            val = restore_buffer(root / "val", n_val * t, state["val_rows"])
+            first_todo, elapsed = state["next_episode"], state["seconds"]
+            generator = torch.Generator()
+            generator.set_state(state["generator"])
+            logger.info("bootstrap: resuming at episode %d of %d", first_todo, total)
+        else:
+            if root.exists():
+                shutil.rmtree(root)
+            root.mkdir(parents=True)
+            train = make_buffer(root / "train", n_train * t)
+            val = make_buffer(root / "val", n_val * t)
+            first_todo, elapsed = 0, 0.0
+            generator = torch.Generator().manual_seed(_seed(self.config.seed, 0))
+        start = time.perf_counter() - elapsed
+        for first in range(first_todo, total, chunk):
             count = min(chunk, total - first)
             rows = self.collect(
                 count,
@@ -449,6 +465,7 @@ class DAggerTrainer(Trainer):
                 None,
                 generator,
                 desc=f"bootstrap {first + count}/{total}",
+                judge=False,
             )
             episode = rows.get("episode")
             is_val = episode >= n_train  # the last episodes are the validation set
@@ -456,6 +473,22 @@ class DAggerTrainer(Trainer):
                 train.extend(rows[~is_val])
             if is_val.any():
                 val.extend(rows[is_val])
+            # Commit every chunk: an interrupted bootstrap resumes after the last one.
+            commit_buffer(train, root / "train")
+            commit_buffer(val, root / "val")
+            atomic_save(
+                {
+                    "done": False,
+                    "chunk": chunk,
+                    "total": total,
+                    "next_episode": first + count,
+                    "train_rows": len(train),
+                    "val_rows": len(val),
+                    "generator": generator.get_state(),
+                    "seconds": time.perf_counter() - start,
+                },
+                state_path,
+            )
         commit_buffer(train, root / "train")
         commit_buffer(val, root / "val")
         atomic_save(
@@ -507,7 +540,7 @@ class DAggerTrainer(Trainer):
         total, count = 0.0, 0
         for chunk in val.split(4096):
             mean, cov, costs, seqs, y_mean, y_cov = self._batches(
-                chunk, cols, net.spec.sequence_inputs
+                chunk.to(self.device), cols, net.spec.sequence_inputs
             )
             new_mean, new_cov = net(mean, cov, costs, seqs)
             loss = net.target_loss(new_mean, new_cov, y_mean, y_cov)
@@ -539,13 +572,14 @@ class DAggerTrainer(Trainer):
         rows = data.batch_size[0]
         steps = 0
         k = net.spec.sequence_inputs
-        mean, cov, costs, seqs, y_mean, y_cov = self._batches(data, cols, k)
+        # The aggregate moves to the network's device once (rows are kept on the CPU).
+        mean, cov, costs, seqs, y_mean, y_cov = self._batches(data.to(self.device), cols, k)
         bar = tqdm(total=cfg.epochs, desc=desc, unit="epoch", leave=False, disable=not cfg.progress)
         bar.set_postfix(val=f"{best_val:.4g}")
-        running, seen = torch.zeros(()), 0
+        running, seen = torch.zeros((), device=self.device), 0
         for epoch in range(1, cfg.epochs + 1):
             net.train()
-            perm = torch.randperm(rows, generator=generator)
+            perm = torch.randperm(rows, generator=generator).to(self.device)
             for i in range(0, rows, cfg.batch_size):
                 idx = perm[i : i + cfg.batch_size]
                 new_mean, new_cov = net(mean[idx], cov[idx], costs[idx], seqs[idx] if k else None)
@@ -562,7 +596,7 @@ class DAggerTrainer(Trainer):
             if epoch % cfg.val_every == 0 or epoch == cfg.epochs or capped:
                 val_loss = self.validation_loss(learner, val, cols)
                 train_loss = float(running) / max(seen, 1)
-                running, seen = torch.zeros(()), 0
+                running, seen = torch.zeros((), device=self.device), 0
                 history["epoch"].append(epoch)
                 history["train_loss"].append(train_loss)
                 history["val_loss"].append(val_loss)
@@ -615,7 +649,7 @@ class DAggerTrainer(Trainer):
             out.mkdir(parents=True, exist_ok=True)
             buffer = make_buffer(out / "data", capacity)
             boot_rows = buffer_rows(boot_train, boot_train_rows)
-            mean, cov, costs, _, _, _ = self._batches(boot_rows, cols)
+            mean, cov, costs, _, _, _ = self._batches(boot_rows.to(self.device), cols)
             # Statistics of the training set, fixed from here on (they are the network's
             # input coordinates; moving them would silently change a trained network).
             learner.net.fit_normalizer(mean, cov, costs)
@@ -638,6 +672,7 @@ class DAggerTrainer(Trainer):
                     m,
                     gen,
                     desc=f"M={m} it {k}/{total_iterations - 1} rollouts",
+                    judge=getattr(cfg, "rollout_success", True),
                 )
                 buffer.extend(new)
                 collected = new.batch_size[0]

@@ -133,10 +133,12 @@ class ParallelDAggerTrainer(DAggerTrainer):
         m: int | None,
         generator: torch.Generator,
         desc: str = "collect",
+        judge: bool = True,
     ) -> TensorDict:
         """DAgger's rows for episodes ``first_episode + [0, B)`` of ``seed``, (B * T,).
 
         ``generator`` is unused: mixing draws are the episodes' own (module docstring).
+        ``judge``: as :meth:`DAggerTrainer.collect`.
         """
         # observed_samples = M: the env keeps the learner's own previous best when it acts.
         spec = spec_from_experiment(
@@ -179,9 +181,11 @@ class ParallelDAggerTrainer(DAggerTrainer):
             },
             batch_size=[b, t],
         )
-        states = torch.cat([data.get("state")[:, :1], data.get(("next", "state"))], 1)
-        record = TensorDict({"state": states}, batch_size=[b])
-        self.last_success = float(self.task.success(record).float().mean())
+        self.last_success = None
+        if judge:
+            states = torch.cat([data.get("state")[:, :1], data.get(("next", "state"))], 1)
+            record = TensorDict({"state": states}, batch_size=[b])
+            self.last_success = float(self.task.success(record).float().mean())
         return rows.reshape(-1).cpu()
 
 
