@@ -21,18 +21,19 @@
 # each), `l2o eval franka_reacher_l2o_slow`: L2O 96.67 / 86.67 / 50.00 / 33.33 % at
 # 32 / 16 / 8 / 4 samples (tuned MPPI 96.67 / 46.67 / 0 / 6.67 %; the paper's L2O:
 # 100 / 100 / 80 / 63.33 %). M = 2 added later (--resume, 549 s; 07:42 UTC eval):
-# 6.67 % (MPPI 0 %, paper L2O 16.67 %).
+# 6.67 % (MPPI 0 %, paper L2O 16.67 %). M = 64 added last (--resume, 607 s; 09:00 UTC
+# eval): 100 % (MPPI 100 %).
 #
 # Reuses the bootstrap of franka_reacher_l2o (same expert): copy
 # runs/train_franka_reacher_l2o/bootstrap into the run directory and pass --resume (a
 # fresh `l2o train franka_reacher_l2o_slow` collects the same bootstrap itself, ~75 s).
 include: franka_reacher_l2o.yaml
 train:
-  learner_samples: [16, 8, 4, 32, 2]
+  learner_samples: [16, 8, 4, 32, 2, 64]
   lr: 1.0e-4
   iterations: 2
   max_steps: 1200
 eval:
   methods:
     mppi: {}
-    l2o: {tuned: runs/train_franka_reacher_l2o_slow/learned.yaml, samples: [32, 16, 8, 4, 2]}
+    l2o: {tuned: runs/train_franka_reacher_l2o_slow/learned.yaml, samples: [64, 32, 16, 8, 4, 2]}
