@@ -1,21 +1,21 @@
 # Learned optimizer for Franka Obstacles on a CUDA machine (issue 5): the network, expert
 # and learning rate of franka_obstacles_l2o.yaml (MPPI expert with 512 samples, width 4096,
-# lr 1e-4) with the paper's data schedule instead of the one-core cut: 1024 bootstrap
-# episodes, DAgger iterations of 128 rollouts each, beta 0.8^k. The expert, the plant's
+# lr 1e-4) with the paper's DAgger iterations instead of the one-core cut: 128 rollouts
+# per iteration, beta 0.8^k, and 8x the one-core bootstrap. The expert, the plant's
 # contact checks and the learner run where `device` says; the MuJoCo plant and FCL run on
 # the CPU (they are the per-step cost that remains).
 # Run:  l2o train franka_obstacles_l2o_gpu   then   l2o eval franka_obstacles_l2o_gpu
 #       (tools/device_obstacles_gpu.sh runs both on the `device` tool's GPU machine)
 #
-# Paper -> here: 20 iterations -> 12 (what fits two 10-minute calls of the device tool;
-#   an interrupted run resumes with --resume after its last finished iteration or
-#   bootstrap chunk); 1000 epochs at batch 8 per iteration -> at most 2000 Adam steps at
+# Paper -> here: 1024 bootstrap episodes -> 512 and 20 iterations -> 12 (what fits two or
+#   three 10-minute calls of the device tool, iterations first; an interrupted run resumes
+#   with --resume after its last finished iteration or bootstrap chunk); 1000 epochs at batch 8 per iteration -> at most 2000 Adam steps at
 #   batch 256 (the network and Adam state carry over; the validation-best network is kept).
 include: franka_obstacles_l2o.yaml
 device: cuda
 train:
   learner_samples: [16]
-  bootstrap_episodes: 1024
+  bootstrap_episodes: 512
   val_fraction: 0.0625
   rollout_batch: 128
   iterations: 12
