@@ -9,8 +9,9 @@
 #
 # Paper -> here: 1024 bootstrap episodes -> 512 and 20 iterations -> 12 (what fits two or
 #   three 10-minute calls of the device tool, iterations first; an interrupted run resumes
-#   with --resume after its last finished iteration or bootstrap chunk); 1000 epochs at batch 8 per iteration -> at most 2000 Adam steps at
-#   batch 256 (the network and Adam state carry over; the validation-best network is kept).
+#   with --resume after its last finished iteration or bootstrap chunk); 1000 epochs at
+#   batch 8 per iteration -> at most 2000 Adam steps at batch 256 (the network and Adam
+#   state carry over; the validation-best network is kept).
 include: franka_obstacles_l2o.yaml
 device: cuda
 train:
