@@ -186,6 +186,7 @@ def test_dagger_rows_through_collectors_are_daggers(tmp_path):
     assert sorted(a.keys()) == sorted(b.keys())
     for key in a.keys():
         assert torch.equal(a.get(key), b.get(key).to(a.get(key).dtype)), key
+    assert parallel.last_success == serial.last_success  # the same episodes, judged alike
     torch.manual_seed(0)
     learner = serial.make_learner(2)
     a = serial.collect(4, 3000, 2, 0.0, learner, 2, gen)

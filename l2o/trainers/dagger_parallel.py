@@ -30,6 +30,7 @@ from tensordict.nn import TensorDictModuleBase
 from l2o.collection import CollectionConfig, EpisodeCollector
 from l2o.config import ConfigError, build
 from l2o.envs.update_env import spec_from_experiment
+from l2o.tasks.base import episode_record
 from l2o.trainers.dagger import DAggerConfig, DAggerTrainer
 from l2o.updates.learned import LearnedUpdate
 
@@ -184,7 +185,10 @@ class ParallelDAggerTrainer(DAggerTrainer):
         self.last_success = None
         if judge:
             states = torch.cat([data.get("state")[:, :1], data.get(("next", "state"))], 1)
-            record = TensorDict({"state": states}, batch_size=[b])
+            # Each episode's own context (goal, obstacles), from its first step: without
+            # it the task would judge against the goals of episodes 0..B-1 of its last seed.
+            context = {k: data.get(k)[:, 0] for k in self.task.context_keys}
+            record = episode_record(states, context)
             self.last_success = float(self.task.success(record).float().mean())
         return rows.reshape(-1).cpu()
 
