@@ -13,6 +13,8 @@
 #      the test and generalisation episodes, plots Figure 3 and packs what comes back
 #      under $OUT: results.tar.gz (logs, eval tables, history, plots) and the learner's
 #      weights in float16 (final_fp16.pt.part-*; `cat` them together).
+#      (or `probe BUDGET` instead: the same set-up, then one bootstrap chunk and one
+#      iteration of 128 rollouts, for timings)
 #   3) optional, carry ["l2o_mpc.egg-info"]:  bash tools/device_obstacles_gpu.sh more 570
 #      reopens the closed run, resumes its remaining iterations, then closes, evaluates
 #      and packs as above.
@@ -79,8 +81,17 @@ torch.save(d, '/tmp/final_fp16.pt')" && split -b 15M /tmp/final_fp16.pt "$OUT/fi
   ls -la "$OUT"
 }
 
+probe() {  # a short timing run: one bootstrap chunk and one DAgger iteration of 128 rollouts
+  echo "== probe ($(date -u +%H:%M:%S) UTC, $(left) s left)" | tee -a "$log"
+  timeout -s INT $(($(left) - 10)) python3 -m l2o --threads 8 train franka_obstacles_l2o_gpu train.bootstrap_episodes=128 \
+    train.val_fraction=0.125 train.iterations=1 --run-dir runs/probe_obst_gpu 2>&1 | grep -v "$filter" | tee -a "$log"
+  date -u +"done %H:%M:%S UTC" | tee -a "$log"
+  cp "$log" "$OUT/"
+}
+
 case $phase in
   start) setup; train_until; evaluate_and_pack ;;
+  probe) setup; probe ;;
   more) rm -f "$run/M16/final.pt"; train_until; evaluate_and_pack ;;
-  *) echo "usage: $0 start|more BUDGET_SECONDS" >&2; exit 2 ;;
+  *) echo "usage: $0 start|probe|more BUDGET_SECONDS" >&2; exit 2 ;;
 esac
