@@ -7,4 +7,5 @@ from __future__ import annotations
 BENCHMARKS: dict[str, str] = {
     "cartpole": "l2o.bench.cartpole",
     "franka": "l2o.bench.franka",
+    "collection": "l2o.bench.collection",
 }
