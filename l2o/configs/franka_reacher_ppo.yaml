@@ -9,8 +9,10 @@
 # At M = 4 the defaults below (16 episodes per iteration, 20 iterations) ended at 3.33 % on
 # the test episodes (DAgger 33.33 %); 32 episodes per iteration for 12 iterations (384
 # episodes in all vs 320, each gradient step on twice the data), chosen on validation
-# among three variants, gave 40.00 %; a second training seed of it gave 23.33 %, below
-# DAgger: at 4 samples the gain does not replicate (see docs/rl.md).
+# among three variants, gave 40.00 %; training seeds 1, 2, 3 of it gave 23.33 / 40.00 /
+# 16.67 % (mean of four 30.0 %, DAgger 33.33 %): at 4 samples PPO does not beat DAgger
+# (see docs/rl.md). At M = 8 the defaults gave 80.00 % and, with train.seed=1, 70.00 %
+# (DAgger 50.00 %).
 #
 # The policy is the DAgger network (a Gaussian around its gated update); the reward is minus
 # the end effector's distance to the goal in metres (the plant's reward), times
