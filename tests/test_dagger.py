@@ -259,6 +259,26 @@ def test_interrupted_bootstrap_resumes_after_its_last_chunk(tmp_path):
         torch.testing.assert_close(x["expert_mean"], y["expert_mean"])
 
 
+def test_resuming_with_more_iterations_continues_the_finished_run(tmp_path):
+    """A finished run resumed with a longer schedule goes on from its last iteration and
+    ends with the rows of a run trained with that schedule from the start."""
+    ref = tmp_path / "ref"
+    tiny_trainer(ref, iterations=2).fit()
+    run = tmp_path / "grown"
+    tiny_trainer(run, iterations=1).fit()
+    tiny_trainer(run, iterations=2).fit(resume=True)
+    history = torch.load(run / "M2" / "final.pt", weights_only=False)["history"]
+    assert [h["iteration"] for h in history] == [0, 1, 2]
+    assert _rows(run) == _rows(ref)
+    from l2o.trainers.dagger import restore_buffer
+
+    rows = _rows(ref)[2]
+    a = restore_buffer(ref / "M2" / "data", rows, rows).storage[:rows]
+    b = restore_buffer(run / "M2" / "data", rows, rows).storage[:rows]
+    assert torch.equal(a["episode"], b["episode"]) and torch.equal(a["step"], b["step"])
+    torch.testing.assert_close(a["expert_mean"], b["expert_mean"])
+
+
 @pytest.mark.gpu
 def test_tiny_dagger_trains_on_cuda_and_its_learner_matches_on_the_cpu(tmp_path):
     """The whole DAgger loop on CUDA (expert, plant, learner, Adam); the checkpoint gives

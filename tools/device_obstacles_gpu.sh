@@ -16,7 +16,8 @@
 #      (or `probe BUDGET` instead: the same set-up, then one bootstrap chunk and one
 #      iteration of 128 rollouts, for timings)
 #   3) optional, carry ["l2o_mpc.egg-info"]:  bash tools/device_obstacles_gpu.sh more 570
-#      reopens the closed run, resumes its remaining iterations, then closes, evaluates
+#      resumes the closed run's remaining iterations (a resume with more iterations than a
+#      finished run has goes on from its last one), then closes, evaluates
 #      and packs as above.
 set -uo pipefail
 export PYTHONUNBUFFERED=1 MUJOCO_GL=egl
@@ -92,6 +93,6 @@ probe() {  # a short timing run: one bootstrap chunk and one DAgger iteration of
 case $phase in
   start) setup; train_until; evaluate_and_pack ;;
   probe) setup; probe ;;
-  more) rm -f "$run/M16/final.pt"; train_until; evaluate_and_pack ;;
+  more) train_until; evaluate_and_pack ;;
   *) echo "usage: $0 start|probe|more BUDGET_SECONDS" >&2; exit 2 ;;
 esac

@@ -197,6 +197,22 @@ def restore_buffer(path: Path, max_size: int, rows: int) -> ReplayBuffer:
     # is redone from its seeds: rewind the storage length and the writer's cursor.
     buffer.storage._len = rows
     buffer._writer._cursor = rows
+    if buffer.storage._storage.shape[0] < max_size:
+        # A run resumed with more iterations than it started with: the memmaps were sized
+        # for the old schedule, so move the committed rows into a buffer of the new size.
+        kept = buffer_rows(buffer, rows)
+        grown_path = path.with_name(path.name + ".grown")
+        if grown_path.exists():
+            shutil.rmtree(grown_path)
+        grown = make_buffer(grown_path, max_size)
+        grown.extend(kept)
+        commit_buffer(grown, grown_path)
+        del buffer, grown
+        shutil.rmtree(path)
+        grown_path.rename(path)
+        buffer = make_buffer(path, max_size)
+        buffer.loads(path)
+        logger.info("resized the dataset under %s to %d rows", path, max_size)
     return buffer
 
 
@@ -789,6 +805,15 @@ class DAggerTrainer(Trainer):
         tmp.replace(path)
         return path
 
+    def _finished(self, m: int) -> bool:
+        """Whether M = m's run has done every configured iteration (a run resumed with more
+        iterations than it was trained with goes on from its last one)."""
+        ckpt = self.run_dir / f"M{m}" / "checkpoint.pt"
+        if not ckpt.is_file():
+            return True  # a final.pt without its checkpoint: nothing to go on from
+        state = torch.load(ckpt, weights_only=False, map_location="cpu")
+        return state["iteration"] >= len(self.iteration_episodes())
+
     def fit(self, resume: bool = False) -> Path:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if not resume and any(self.run_dir.glob("M*/checkpoint.pt")):
@@ -802,7 +827,7 @@ class DAggerTrainer(Trainer):
         final = None
         for m in self.config.learner_samples:
             done = self.run_dir / f"M{m}" / "final.pt"
-            if resume and done.is_file():
+            if resume and done.is_file() and self._finished(m):
                 final = done
             else:
                 final = self.fit_one(m, boot, resume)
