@@ -122,8 +122,10 @@ def machine_description() -> str:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = torch.get_num_threads()
+    gpu = f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""
     return (
-        f"{platform.node()} ({cpu}, {cores} cores, torch {torch.__version__}, {platform.system()})"
+        f"{platform.node()} ({cpu}, {cores} cores{gpu}, torch {torch.__version__}, "
+        f"{platform.system()})"
     )
 
 
