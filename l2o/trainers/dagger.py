@@ -29,7 +29,13 @@ Crash safety: after every iteration the buffers' metadata is dumped and a checkp
 atomically (``os.replace``). ``fit(resume=True)`` truncates each buffer to its committed
 row count and redoes the interrupted iteration from its own seeds, so no row is lost or
 duplicated. Every random draw of iteration k comes from generators seeded by
-(seed, M, k), which makes a resumed run take the same path as an uninterrupted one.
+(seed, M, k), which makes a resumed run take the same path as an uninterrupted one. The
+bootstrap commits after every chunk of ``rollout_batch`` episodes (with its generator's
+state) and resumes after the last committed one. A finished run resumed with more
+``iterations`` goes on from its last iteration (its datasets grow to the new schedule).
+
+Device: the expert, the learner and Adam run on ``device`` (the rows of each iteration's
+aggregate move there once); the buffers stay on the CPU.
 
 Files in ``run_dir``: ``bootstrap/`` (buffers, ``state.pt``), ``M{m}/`` (``data/``,
 ``checkpoint.pt``, ``final.pt``, ``history.json``, ``loss_curve.png``) and
