@@ -10,14 +10,12 @@ workers' start-up (spawned processes import torch and build their controllers).
 from __future__ import annotations
 
 import json
-import logging
 import os
+import tempfile
 import time
 from datetime import datetime, timezone
 
 import torch
-
-logger = logging.getLogger(__name__)
 
 
 def add_arguments(p) -> None:
@@ -63,8 +61,9 @@ def run(args) -> int:
     train.update(learner_samples=args.samples, episodes=args.episodes)
     if args.checkpoint:
         train["init_checkpoint"] = args.checkpoint
-    trainer = PPOTrainer(PPOTrainer.make_config(train, prefix="train"), experiment, "/tmp/unused")
-    _, _, policy, _ = trainer.build_modules(trainer._initial_net())
+    with tempfile.TemporaryDirectory() as scratch:  # the trainer's run dir; nothing is trained
+        trainer = PPOTrainer(PPOTrainer.make_config(train, prefix="train"), experiment, scratch)
+        _, _, policy, _ = trainer.build_modules(trainer._initial_net())
     rows, reference = [], None
     for backend, workers in specs:
         config = CollectionConfig(workers=workers, backend=backend)
