@@ -172,3 +172,30 @@ def test_ppo_keeps_the_validation_best_iterate(tmp_path):
     trainer = _trainer(tmp_path / "again", iterations=3, select_every=1, select_episodes=3)
     success, cost = trainer.validate(tmp_path / "M2" / "best.pt")
     assert (success, -cost) == checks[best]
+
+
+def test_collection_benchmark_runs_and_checks_the_datasets(tmp_path):
+    """``l2o bench collection`` on a tiny PPO config: timings per iteration and the
+    same-dataset verdict, written as JSON; a bad BACKEND:WORKERS names the valid ones."""
+    import argparse
+    import json
+
+    import yaml
+
+    from l2o.bench import collection
+
+    config = tmp_path / "tiny_ppo.yaml"
+    config.write_text(yaml.safe_dump({**TINY, "train": {"name": "ppo", **TRAIN}}))
+    out = tmp_path / "bench.json"
+    parser = argparse.ArgumentParser()
+    collection.add_arguments(parser)
+    args = parser.parse_args(
+        ["local:1", "local:1", "--config", str(config), "--episodes", "3", "--iterations", "2"]
+        + ["--out", str(out)]
+    )
+    assert collection.run(args) == 0
+    result = json.loads(out.read_text())
+    assert [r["same_dataset_as_first"] for r in result["rows"]] == [True, True]
+    assert all(len(r["seconds_per_iteration"]) == 2 for r in result["rows"])
+    with pytest.raises(ConfigError, match="local, multiprocess, ray"):
+        collection.run(parser.parse_args(["threads:2", "--config", str(config)]))
