@@ -9,3 +9,24 @@ BENCHMARKS: dict[str, str] = {
     "franka": "l2o.bench.franka",
     "collection": "l2o.bench.collection",
 }
+
+
+def write_result(benchmark: str, rows: list[dict], out: str | None, **fields) -> dict:
+    """The results record ``{benchmark, **fields, machine, date, rows}``, written as JSON
+    to ``out`` when given; returns it."""
+    import json
+    from datetime import datetime, timezone
+
+    from l2o.eval.evaluate import machine_description
+
+    result = {
+        "benchmark": benchmark,
+        **fields,
+        "machine": machine_description(),
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "rows": rows,
+    }
+    if out:
+        with open(out, "w") as fh:
+            json.dump(result, fh, indent=2)
+    return result

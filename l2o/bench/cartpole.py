@@ -8,14 +8,13 @@ environments together, median of ``--reps`` steps after ``--warmup`` steps.
 
 from __future__ import annotations
 
-import json
 import statistics
 import time
-from datetime import datetime, timezone
 
 import torch
 
 from l2o.api import build_controller, experiment_config
+from l2o.bench import write_result
 
 
 def add_arguments(p) -> None:
@@ -105,7 +104,6 @@ def time_pytorch_mppi(n: int, b: int, horizon: int, reps: int, warmup: int) -> f
 
 def run(args) -> int:
     from l2o.cli.eval_cmd import parse_samples
-    from l2o.eval.evaluate import machine_description
 
     samples, batches = parse_samples(args.samples), parse_samples(args.batch)
     rows = []
@@ -135,15 +133,6 @@ def run(args) -> int:
                 f"{b:>4} {n:>5} {1e3 * warp:>12.3f} {1e3 * ref:>13.3f} {peer_txt:>16} {speed:>9}",
                 flush=True,
             )
-    result = {
-        "benchmark": "cartpole",
-        "machine": machine_description(),
-        "threads": torch.get_num_threads(),
-        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        "rows": rows,
-    }
-    if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(result, fh, indent=2)
+    result = write_result("cartpole", rows, args.out, threads=torch.get_num_threads())
     print(f"machine: {result['machine']}; torch threads {result['threads']}; {result['date']}")
     return 0

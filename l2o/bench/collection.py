@@ -9,13 +9,13 @@ workers' start-up (spawned processes import torch and build their controllers).
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 import time
-from datetime import datetime, timezone
 
 import torch
+
+from l2o.bench import write_result
 
 
 def add_arguments(p) -> None:
@@ -52,7 +52,6 @@ def _parse(spec: str) -> tuple[str, int]:
 def run(args) -> int:
     from l2o.api import experiment_config
     from l2o.collection import CollectionConfig, EpisodeCollector
-    from l2o.eval.evaluate import machine_description
     from l2o.trainers.ppo import PPOTrainer
 
     specs = [_parse(s) for s in args.configs]
@@ -95,17 +94,14 @@ def run(args) -> int:
             + f" s (first includes start-up)  total {total:.1f} s  same dataset: {same}",
             flush=True,
         )
-    result = {
-        "benchmark": "collection",
-        "config": args.config,
-        "learner_samples": args.samples,
-        "episodes": args.episodes,
-        "machine": machine_description(),
-        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        "rows": rows,
-    }
+    write_result(
+        "collection",
+        rows,
+        args.out,
+        config=args.config,
+        learner_samples=args.samples,
+        episodes=args.episodes,
+    )
     if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(result, fh, indent=1)
         print(f"wrote {args.out}")
     return 0 if all(r["same_dataset_as_first"] for r in rows) else 1

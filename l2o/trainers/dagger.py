@@ -511,9 +511,7 @@ class DAggerTrainer(Trainer):
                 },
                 state_path,
             )
-        commit_buffer(train, root / "train")
-        commit_buffer(val, root / "val")
-        atomic_save(
+        atomic_save(  # every chunk's rows are committed above
             {
                 "done": True,
                 "train_rows": len(train),
