@@ -262,3 +262,40 @@ def test_obstacle_radii_span_the_documented_range_and_are_seeded(task, val_scena
     cheap = FrankaObstaclesTask(FrankaObstaclesTask.make_config({"obstacles": {"max_draws": 3}}))
     goal, _, world = cheap.sample_scenario(episode_generator(task.seeds.validation, 0))
     assert len(world) == c.count
+
+
+def test_reward_collision_term_is_off_by_default_and_matches_the_clearance(task):
+    """weight 0 (the frozen task): reward = -distance; weight w: minus w times the hinge
+    on the sphere set's clearance, which is negative exactly where FCL finds contact."""
+    from l2o.geometry.world import Sphere, World, _pack_one
+    from l2o.tasks.franka_obstacles import _Clearance
+
+    shaped = FrankaObstaclesTask(FrankaObstaclesTask.make_config({"reward_collision_weight": 50.0}))
+    plain_env, shaped_env = task.make_env(2, seed=11), shaped.make_env(2, seed=11)
+    start = plain_env.reset()
+    shaped_env.reset()
+    ee = start.get("ee_pos")[0].double()
+    # env 0: a sphere around the end effector (contact); env 1: one 0.5 m above it (clear)
+    worlds = [
+        World((Sphere(tuple(ee.tolist()), 0.05),)),
+        World((Sphere(tuple((ee + torch.tensor([0.0, 0.0, 0.5])).tolist()), 0.05),)),
+    ]
+    for i, w in enumerate(worlds):
+        shaped_env._oint[i], shaped_env._ofl[i], _ = _pack_one(w, shaped_env.num_obstacles)
+    action = TensorDict({"action": torch.zeros(2, 7)}, batch_size=[2])
+    plain = plain_env.step(action.clone())["next"]
+    out = shaped_env.step(action.clone())["next"]
+    dist = (plain.get("ee_pos") - plain.get("goal")).norm(dim=-1)
+    assert torch.allclose(plain.get("reward")[:, 0], -dist)
+    q = out.get("state")[:, :7].double()
+    clear = torch.stack([_Clearance(task.robot, w)(q[i : i + 1])[0] for i, w in enumerate(worlds)])
+    fcl_contact = [
+        FclChecker(w, task.robot).check(q[i].numpy()).collide for i, w in enumerate(worlds)
+    ]
+    assert fcl_contact == [True, False]
+    assert clear[0] < 0 < 0.02 < clear[1]
+    expected = -dist.double() - 50.0 * (0.02 - clear).clamp_min(0.0)
+    assert torch.allclose(out.get("reward")[:, 0].double(), expected, atol=1e-5)
+    assert out.get("reward")[1, 0] == plain.get("reward")[1, 0]  # clear: no term
+    with pytest.raises(Exception, match="reward_collision_weight"):
+        FrankaObstaclesTask.make_config({"reward_collision_weight": -1.0})

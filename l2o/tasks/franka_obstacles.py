@@ -80,11 +80,12 @@ from torchrl.data import Unbounded
 
 from l2o.config import ConfigError
 from l2o.costs.base import Cost, WeightedSum
-from l2o.costs.collision import SphereCollisionConfig, SphereCollisionCost
+from l2o.costs.collision import SphereCollisionConfig, SphereCollisionCost, SphereFK
 from l2o.dynamics.franka import FrankaConfig, FrankaDynamics
 from l2o.envs.franka_mujoco import FrankaMujocoEnv
 from l2o.envs.model_env import episode_generator
 from l2o.geometry.fcl_check import FclChecker
+from l2o.geometry.sdf import world_sdf_torch
 from l2o.geometry.world import (
     F_POS,
     F_SIZE,
@@ -185,6 +186,20 @@ class FrankaObstaclesConfig(FrankaReacherConfig):
     judge_substeps: int = 4
     """Collision checks per control step when judging: the recorded joint angles and
     linear interpolations between consecutive ones (the arm moves up to ~5 cm a step)."""
+    reward_collision_weight: float = 0.0
+    """The plant's reward is minus the end effector's distance to the goal minus this
+    weight times max(0, ``reward_collision_margin`` - clearance), the clearance being the
+    robot sphere set's signed distance to the world, per m (0: distance only). Only RL
+    trainers read the reward (an evaluation reports its sum as ``episode_cost``); success
+    and the controller's cost do not depend on it, so the frozen task is unchanged."""
+    reward_collision_margin: float = 0.02
+    """Clearance below which the reward's collision term starts, m."""
+
+    def __post_init__(self):
+        if self.reward_collision_weight < 0:
+            raise ConfigError(
+                f"reward_collision_weight must be >= 0, got {self.reward_collision_weight}"
+            )
 
 
 class FrankaObstaclesDynamics(FrankaDynamics):
@@ -243,8 +258,18 @@ class FrankaObstaclesEnv(FrankaMujocoEnv):
     :func:`l2o.geometry.world.pack_worlds`).
     """
 
-    def __init__(self, num_envs: int, scenario_sampler, num_obstacles: int, *args, **kwargs):
+    def __init__(
+        self,
+        num_envs: int,
+        scenario_sampler,
+        num_obstacles: int,
+        *args,
+        collision_reward: tuple[float, float, SphereFK] | None = None,
+        **kwargs,
+    ):
         self._scenario_sampler = scenario_sampler
+        # (weight, margin, the robot's sphere set): the reward's collision term, or None.
+        self._collision_reward = collision_reward
         self._pending: World | None = None
         self.num_obstacles = int(num_obstacles)
         super().__init__(num_envs, self._goal_and_world, *args, **kwargs)
@@ -281,6 +306,28 @@ class FrankaObstaclesEnv(FrankaMujocoEnv):
         out.set("obstacle_grid", torch.zeros(self.batch_size[0], 1, device=self.device))
         return out
 
+    def clearance(self, q: torch.Tensor) -> torch.Tensor:
+        """Each env's sphere-set clearance to its own world, q (B, 7) -> (B,), m (negative
+        inside an obstacle)."""
+        fk = self._collision_reward[2]
+        centers = fk(q.to(fk.radii))  # (B, K, 3)
+        pack = {
+            "obstacle_int": torch.as_tensor(self._oint),
+            "obstacle_float": torch.as_tensor(self._ofl),
+            "obstacle_grid": torch.zeros(len(self._oint), 1),
+        }
+        return (world_sdf_torch(centers, pack) - fk.radii).amin(-1)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        out = super()._step(tensordict)
+        if self._collision_reward is not None:
+            weight, margin, _ = self._collision_reward
+            q = out.get("state")[:, :7].cpu()  # MuJoCo's joint angles, as the judge reads
+            hinge = (margin - self.clearance(q)).clamp_min(0.0)
+            reward = out.get("reward") - (weight * hinge)[:, None].to(out.get("reward"))
+            out.set("reward", reward)
+        return out
+
 
 class FrankaObstaclesTask(FrankaReacherTask):
     """Reach a random goal with the Panda's end effector without touching two spheres."""
@@ -295,6 +342,7 @@ class FrankaObstaclesTask(FrankaReacherTask):
     def __init__(self, config: FrankaObstaclesConfig | None = None):
         super().__init__(config or FrankaObstaclesConfig())
         self._last_count: int = self.config.obstacles.count
+        self._reward_fk: SphereFK | None = None
 
     @property
     def seeds(self) -> Seeds:
@@ -382,7 +430,16 @@ class FrankaObstaclesTask(FrankaReacherTask):
             seed=seed,
             model=dyn.model or None,
             device=device,
+            collision_reward=self._collision_reward(),
         )
+
+    def _collision_reward(self) -> tuple[float, float, SphereFK] | None:
+        weight = self.config.reward_collision_weight
+        if weight == 0:
+            return None
+        if self._reward_fk is None:
+            self._reward_fk = SphereFK(self.robot, dtype=torch.float64)
+        return weight, self.config.reward_collision_margin, self._reward_fk
 
     def make_generalization_env(self, num_envs: int, device="cpu"):
         """The held-out set: ``generalization_count`` (3) spheres, seed 1300."""
