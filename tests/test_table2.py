@@ -88,3 +88,29 @@ def test_cli_writes_markdown(tmp_path, capsys):
     assert "| 4 | 0.500 | 4.000 |" in out.read_text()
     assert main(["report", "table", str(tmp_path / "eval.json")]) == 0
     assert "l2o success %" in capsys.readouterr().out
+
+
+def test_cli_merges_evals_of_the_same_episodes(tmp_path, capsys):
+    """The baseline from one eval and the learner from another give the one-file table;
+    a later file's row replaces an earlier one's; other episodes are refused by name."""
+    full = _results()
+    baseline = dict(full, rows=[r for r in full["rows"] if r["method"] == "mppi"])
+    stale = _row("l2o", 4, [9.0, 9.0, 9.0], [9.0, 9.0, 9.0], [True, True, True])
+    learned = dict(full, rows=[r for r in full["rows"] if r["method"] == "l2o"], date="later")
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    (tmp_path / "c").mkdir()
+    (tmp_path / "a" / "eval.json").write_text(
+        json.dumps(dict(baseline, rows=[*baseline["rows"], stale]))
+    )
+    (tmp_path / "b" / "eval.json").write_text(json.dumps(learned))
+    out = tmp_path / "t2.md"
+    assert (
+        main(["report", "table2", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out)]) == 0
+    )
+    text = out.read_text()
+    assert "| 4 | 0.500 | 4.000 |" in text  # as from one file: b's l2o@4 replaced a's
+    assert "later" in text and "2026-12-13 00:00 UTC" in text
+    (tmp_path / "c" / "eval.json").write_text(json.dumps(dict(learned, seed=8)))
+    assert main(["report", "table2", str(tmp_path / "a"), str(tmp_path / "c")]) == 2
+    assert "seed" in capsys.readouterr().err

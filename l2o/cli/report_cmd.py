@@ -1,4 +1,4 @@
-"""``l2o report {table,table2} RESULTS``: tables from an ``l2o eval`` JSON (or its folder).
+"""``l2o report {table,table2} RESULTS...``: tables from an ``l2o eval`` JSON (or its folder).
 
 * ``table``: success rate and time per step per sample count (the paper's Table 1).
 * ``table2``: trajectory length (all runs) and average jerk (successful runs) of a learned
@@ -23,7 +23,12 @@ def add_parser(sub) -> None:
     t2 = kinds.add_parser(
         "table2", help="relative trajectory length (all runs) and jerk (successful runs)"
     )
-    t2.add_argument("results", help="eval.json or the folder holding it")
+    t2.add_argument(
+        "results",
+        nargs="+",
+        help="eval.json or the folder holding it; several (the same episodes) are merged, "
+        "a later file's row replacing an earlier one's for the same method and N",
+    )
     t2.add_argument("--learned", default="l2o", help="the learned method (default l2o)")
     t2.add_argument("--baseline", default="mppi", help="the baseline method (default mppi)")
     t2.add_argument("--length-key", default="path_length", help="per-episode length metric")
@@ -54,9 +59,9 @@ def run_table(args) -> int:
 
 
 def run_table2(args) -> int:
-    from l2o.eval.table2 import load_results, table2_markdown
+    from l2o.eval.table2 import merge_results, table2_markdown
 
-    results = load_results(args.results)
+    results = merge_results(args.results)
     text = table2_markdown(
         results, args.learned, args.baseline, _command(), args.length_key, args.jerk_key
     )

@@ -7,6 +7,12 @@
 # Run:  l2o train franka_obstacles_l2o_gpu   then   l2o eval franka_obstacles_l2o_gpu
 #       (tools/device_obstacles_gpu.sh runs both on the `device` tool's GPU machine)
 #
+# OUTCOME (2026-12-13, measured, NVIDIA H100, `bash tools/device_obstacles_gpu.sh start 500`):
+# bootstrap 89 s, iterations 1-6 of 12 in 24-32 s each (312 s of training; stopped for
+# device time and closed after iteration 6). 30 test episodes at M = 16: 33.33 % on the H100
+# (tuned MPPI there 26.67 %), 43.33 % on the 2-core CPU (MPPI 30.00 %; the paper's L2O
+# 46.67 %); see the README's "Franka Obstacles learner trained on a GPU".
+#
 # Paper -> here: 1024 bootstrap episodes -> 512 and 20 iterations -> 12 (what fits two or
 #   three 10-minute calls of the device tool, iterations first; an interrupted run resumes
 #   with --resume after its last finished iteration or bootstrap chunk); 1000 epochs at

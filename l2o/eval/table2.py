@@ -39,6 +39,33 @@ def load_results(path: str | Path) -> dict[str, Any]:
     return results
 
 
+def merge_results(paths: list[str | Path]) -> dict[str, Any]:
+    """Several ``l2o eval`` results of the same episodes as one: rows of every file, a
+    later file's row replacing an earlier one's for the same (method, N). The files must
+    share task version, split and seed (ConfigError naming the mismatch otherwise); the
+    command, machine and date become each file's, in order."""
+    loaded = [load_results(p) for p in paths]
+    if len(loaded) == 1:
+        return loaded[0]
+    first = loaded[0]
+    for other in loaded[1:]:
+        for key in ("task_version", "split", "seed"):
+            if other.get(key) != first.get(key):
+                raise ConfigError(
+                    f"{other['source']}: {key} = {other.get(key)!r}, but {first['source']} "
+                    f"has {first.get(key)!r}; merged results must come from the same episodes"
+                )
+    rows: dict[tuple, dict] = {}
+    for res in loaded:
+        for row in res["rows"]:
+            rows[row["method"], row["num_samples"]] = row
+    merged = dict(first)
+    merged["rows"] = list(rows.values())
+    for key in ("command", "machine", "date"):
+        merged[key] = "; ".join(f"{r.get(key, '?')} ({r['source']})" for r in loaded)
+    return merged
+
+
 def _mean(values: list[float]) -> float | None:
     return sum(values) / len(values) if values else None
 
