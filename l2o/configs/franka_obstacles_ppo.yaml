@@ -4,6 +4,10 @@
 #   l2o train franka_obstacles_ppo
 #   l2o eval franka_obstacles_ppo
 #
+# OUTCOME (2026-12-13, measured, 2-core VM): 4284 s; the validation-selected iterate
+# (it 7, 23.33 % on validation) scored 23.33 % on the 30 test episodes (DAgger 26.67 %,
+# MPPI 30.00 %), 6 collided: PPO did not help here (docs/rl.md has the variants tried).
+#
 # Why: the DAgger learner imitates an expert that averages 514 candidates at temperature
 # 0.01, i.e. nearly picks its best one; from the costs of 16 of them that pick is close to
 # unpredictable, and the fitted network stays near "keep the shifted mean" (its imitation
