@@ -6,7 +6,9 @@
 #
 # OUTCOME (2026-12-13, measured, 2-core VM): 4284 s; the validation-selected iterate
 # (it 7, 23.33 % on validation) scored 23.33 % on the 30 test episodes (DAgger 26.67 %,
-# MPPI 30.00 %), 6 collided: PPO did not help here (docs/rl.md has the variants tried).
+# MPPI 30.00 %), 6 collided: PPO did not help here. From the GPU-trained learner (43.33 %
+# on test; train.init_checkpoint=runs/train_franka_obstacles_l2o_gpu_h100/M{num_samples}/final.pt)
+# 10 iterations gave 30.00 % on test. docs/rl.md has every run and variant.
 #
 # Why: the DAgger learner imitates an expert that averages 514 candidates at temperature
 # 0.01, i.e. nearly picks its best one; from the costs of 16 of them that pick is close to
