@@ -95,10 +95,15 @@ def main() -> None:
         for temperature in (0.01, 0.1, 1.0):
             w = softmax_weights(costs, temperature)[:, :, None, None]
             print(f"  MPPI({args.m}), T = {temperature:<5}      {loss((w * chosen).sum(1)):.4f}")
+        first = {"keep the shifted mean": mean}
         if final.is_file():
             k = net.spec.sequence_inputs
             pred, _ = net(mean, cov, costs, chosen[:, -k:] if k else None)
             print(f"  trained learner ({final})  {loss(pred):.4f}")
+            first["trained learner"] = pred
+        for name, pred in first.items():  # the action the MPC executes
+            rms = (pred[:, 0] - target[:, 0]).pow(2).mean().sqrt()
+            print(f"  rms error of the first action, {name}: {rms:.4f}")
 
     def features(rows):
         c = rows.get("costs")[:, cols].double()
