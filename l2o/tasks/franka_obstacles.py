@@ -108,6 +108,7 @@ __all__ = [
     "FrankaObstaclesEnv",
     "FrankaObstaclesDynamics",
     "infeasible_fraction",
+    "sphere_set_clearance",
     "feasibility_bounds",
     "Feasibility",
 ]
@@ -306,24 +307,13 @@ class FrankaObstaclesEnv(FrankaMujocoEnv):
         out.set("obstacle_grid", torch.zeros(self.batch_size[0], 1, device=self.device))
         return out
 
-    def clearance(self, q: torch.Tensor) -> torch.Tensor:
-        """Each env's sphere-set clearance to its own world, q (B, 7) -> (B,), m (negative
-        inside an obstacle)."""
-        fk = self._collision_reward[2]
-        centers = fk(q.to(fk.radii))  # (B, K, 3)
-        pack = {
-            "obstacle_int": torch.as_tensor(self._oint),
-            "obstacle_float": torch.as_tensor(self._ofl),
-            "obstacle_grid": torch.zeros(len(self._oint), 1),
-        }
-        return (world_sdf_torch(centers, pack) - fk.radii).amin(-1)
-
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         out = super()._step(tensordict)
         if self._collision_reward is not None:
-            weight, margin, _ = self._collision_reward
-            q = out.get("state")[:, :7].cpu()  # MuJoCo's joint angles, as the judge reads
-            hinge = (margin - self.clearance(q)).clamp_min(0.0)
+            weight, margin, fk = self._collision_reward
+            q = out.get("state")[:, None, :7].to(fk.radii)  # MuJoCo's, as the judge reads
+            clearance = sphere_set_clearance(fk, q, out)[:, 0]  # each env against its own world
+            hinge = (margin - clearance).clamp_min(0.0)
             reward = out.get("reward") - (weight * hinge)[:, None].to(out.get("reward"))
             out.set("reward", reward)
         return out
@@ -565,22 +555,34 @@ class Feasibility:
     status: list[str]
 
 
+def sphere_set_clearance(fk: SphereFK, q: torch.Tensor, pack) -> torch.Tensor:
+    """Lowest signed distance of the robot's spheres to the world, m (negative inside).
+
+    Args:
+        fk: the robot's sphere set.
+        q: joint angles (B, N, 7), in ``fk``'s dtype.
+        pack: B packed worlds (``obstacle_int``, ``obstacle_float``, ``obstacle_grid``,
+            :func:`l2o.geometry.world.pack_worlds`); world b holds configurations q[b].
+    Returns:
+        (B, N) clearances.
+    """
+    b, n = q.shape[:2]
+    centers = fk(q).reshape(b, -1, 3)  # (B, N * K, 3)
+    return (world_sdf_torch(centers, pack).reshape(b, n, -1) - fk.radii).amin(-1)
+
+
 class _Clearance:
-    """Sphere-set clearance of configurations (torch FK + the torch SDF, float64)."""
+    """Sphere-set clearance of configurations in one world (float64)."""
 
     def __init__(self, robot, world: World):
-        from l2o.costs.collision import SphereFK
         from l2o.geometry.world import pack_worlds
 
         self.fk = SphereFK(robot, dtype=torch.float64)
         self.pack = pack_worlds([world])
 
     def __call__(self, qs: torch.Tensor) -> torch.Tensor:
-        from l2o.geometry.sdf import world_sdf_torch
-
-        centers = self.fk(qs).reshape(1, -1, 3)
-        d = world_sdf_torch(centers, self.pack).reshape(qs.shape[0], -1) - self.fk.radii
-        return d.amin(-1)
+        """qs (N, 7) -> (N,)."""
+        return sphere_set_clearance(self.fk, qs[None], self.pack)[0]
 
 
 def _rrt_connect(clear, start, goals, lo, hi, gen, iters, extend, step, margin):
