@@ -174,6 +174,20 @@ def test_refuses_to_overwrite_a_run_without_resume(tmp_path):
         tiny_trainer(tmp_path, iterations=0).fit()
 
 
+def test_one_sample_count_per_invocation_shares_the_bootstrap_and_learned_yaml(tmp_path):
+    """A run directory trained M by M (``--resume`` with another ``learner_samples``)
+    reuses the bootstrap and lists every finished learner in learned.yaml."""
+    tiny_trainer(tmp_path, iterations=0, learner_samples=[2]).fit()
+    boot = torch.load(tmp_path / "bootstrap" / "state.pt", weights_only=False)
+    tiny_trainer(tmp_path, iterations=0, learner_samples=[3]).fit(resume=True)
+    assert torch.load(tmp_path / "bootstrap" / "state.pt", weights_only=False) == boot
+    overrides = yaml.safe_load((tmp_path / "learned.yaml").read_text())
+    assert {m: s["config"]["update"]["checkpoint"] for m, s in overrides["samples"].items()} == {
+        3: "M3/final.pt",
+        2: "M2/final.pt",
+    }
+
+
 def _rows(run_dir: Path) -> tuple[int, int, int]:
     boot = torch.load(run_dir / "bootstrap" / "state.pt", weights_only=False)
     ckpt = torch.load(run_dir / "M2" / "checkpoint.pt", weights_only=False)

@@ -1,24 +1,29 @@
 #!/usr/bin/env bash
-# Train and evaluate the Franka Obstacles learner (franka_obstacles_l2o_gpu.yaml) on the
-# `device` tool's GPU machine. Two back-to-back calls (the machine stays warm ~30 s between
-# calls; /tmp and the ignored runs/ folder survive while it does):
+# Train and evaluate Franka Obstacles learners (franka_obstacles_l2o_gpu.yaml) on the
+# `device` tool's GPU machine, one sample count M at a time on one shared bootstrap.
+# Back-to-back calls (the machine stays warm ~30 s between calls; /tmp and the ignored
+# runs/ folder survive while it does):
 #   1) carry [".devwarp/p1"]:  mkdir -p /tmp/w && cp .devwarp/p1/* /tmp/w/
 #   2) carry [".devwarp/p2", ".whl", ".whlmj", "l2o_mpc.egg-info"]:
-#        bash tools/device_obstacles_gpu.sh start 570
+#        bash tools/device_obstacles_gpu.sh start 570 32:4,64:3 32
 #      unpacks warp (../shared/device/carry-warp.sh's parts, re-split at 60 MB so that
 #      this call also carries the mujoco wheels in .whlmj), installs the wheels, runs the
-#      CUDA DAgger test, trains until 150 s before the budget (seconds from the call's
-#      start), closes the run at its last finished iteration (a no-op resume with
-#      train.iterations=K writes final.pt), evaluates the learner and MPPI at 16 samples on
-#      the test and generalisation episodes, plots Figure 3 and packs what comes back
-#      under $OUT: results.tar.gz (logs, eval tables, history, plots) and the learner's
-#      weights in float16 (final_fp16.pt.part-*; `cat` them together).
-#      (or `probe BUDGET` instead: the same set-up, then one bootstrap chunk and one
-#      iteration of 128 rollouts, for timings)
-#   3) optional, carry ["l2o_mpc.egg-info"]:  bash tools/device_obstacles_gpu.sh more 570
-#      resumes the closed run's remaining iterations (a resume with more iterations than a
-#      finished run has goes on from its last one), then closes, evaluates
-#      and packs as above.
+#      CUDA DAgger test, then for each M:K of the plan trains M with K DAgger iterations
+#      (the first one also runs the shared bootstrap; K shrinks to what the budget, in
+#      seconds from the call's start, leaves; an M cut short is closed at its last
+#      finished iteration by a no-op resume with train.iterations=K), evaluates tuned
+#      MPPI and the learners of this call at their M on the 30 test episodes, and packs
+#      under $OUT: results.tar.gz (logs, eval tables, histories, learned.yaml) and, if a
+#      last argument names one, that M's weights in float16 (final_fp16.pt.part-*; `cat`
+#      them together: one 4096-wide learner is ~42-46 MB, the tool returns 64 MB a call).
+#   3) carry ["l2o_mpc.egg-info"], on the same warm machine:
+#        bash tools/device_obstacles_gpu.sh more 570 128:3,256:3,512:2 64
+#      the same for more sample counts (resuming the run: the bootstrap is reused and
+#      learned.yaml keeps every finished M).
+#   4) bash tools/device_obstacles_gpu.sh gen 300 16,32,64 128   evaluates MPPI and the
+#      learners on the held-out three-sphere set;  ... pack 256  only packs.
+#   (or `probe BUDGET`: the set-up, then one bootstrap chunk and one iteration of 128
+#    rollouts, for timings)
 set -uo pipefail
 export PYTHONUNBUFFERED=1 MUJOCO_GL=egl
 OUT=${OUT:-runs/device}
@@ -32,6 +37,7 @@ mkdir -p runs "$OUT"
 export PYTHONPATH=/tmp/site:/tmp/site2:$PWD
 filter='^Module\|^Warp\|Kernel cache\|/root/.cache\|CUDA Toolkit\|Devices:\|"cpu"\|"cuda:0"'
 l2o() { python3 -m l2o --threads 8 "$@" 2>&1 | grep -v "$filter"; }
+say() { echo "== $* ($(date -u +%H:%M:%S) UTC, $(left) s left)" | tee -a "$log"; }
 
 setup() {
   cp .devwarp/p2/* /tmp/w/ && mkdir -p /tmp/site && cat /tmp/w/warp.tar.xz.* | xz -d | tar xf - -C /tmp/site || exit 1
@@ -41,58 +47,82 @@ setup() {
     nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv
     echo "cpu cores: $(nproc)"
     python3 -c "import torch, warp, tensordict, torchrl, mujoco, fcl; print('torch', torch.__version__, 'warp', warp.config.version, 'tensordict', tensordict.__version__, 'torchrl', torchrl.__version__, 'mujoco', mujoco.__version__)" 2>&1 | tail -1
-  } 2>&1 | tee "$log"
+  } 2>&1 | tee -a "$log"
   timeout 120 python3 -m pytest -q -p no:cacheprovider -m gpu tests/test_dagger.py -x -W ignore::DeprecationWarning 2>&1 \
     | grep -v "$filter" | tail -15 | tee -a "$log"
   [ "${PIPESTATUS[0]}" = 0 ] || { echo "CUDA DAgger test failed: not training" | tee -a "$log"; cp "$log" "$OUT/"; exit 1; }
 }
 
-train_until() {  # train (or resume) until 150 s before the budget
-  local resume=()
+# Seconds (measured on the H100, session 5): bootstrap of 512 episodes 89; per M a process
+# start ~15, iteration 0 ~10, each DAgger iteration 24-32; eval of both methods at one M
+# ~30; packing ~20.
+per_iteration=33
+trained=()
+train_one() {  # M K RESERVE: train M with up to K iterations, keeping RESERVE seconds
+  local m=$1 k=$2 reserve=$3 need=25 resume=()
+  [ -f "$run/bootstrap/state.pt" ] || need=$((need + 100))
   [ -d "$run" ] && resume=(--resume)
-  echo "== train ${resume[*]} ($(date -u +%H:%M:%S) UTC, $(left) s left)" | tee -a "$log"
-  timeout -s INT $(($(left) - 150)) python3 -m l2o --threads 8 train franka_obstacles_l2o_gpu "${resume[@]}" 2>&1 \
-    | grep -v "$filter" | tee -a "$log"
-  if [ ! -f "$run/M16/final.pt" ]; then
-    k=$(python3 -c "import torch; print(torch.load('$run/M16/checkpoint.pt', weights_only=False, map_location='cpu')['iteration'])") || { cp "$log" "$OUT/"; exit 1; }
-    echo "== closing the run after iteration $k ($(date -u +%H:%M:%S) UTC)" | tee -a "$log"
-    l2o train franka_obstacles_l2o_gpu --resume "train.iterations=$k" | tee -a "$log"
+  local fit=$((($(left) - reserve - need) / per_iteration))
+  [ "$fit" -lt "$k" ] && k=$fit
+  if [ "$k" -lt 1 ]; then say "M=$m skipped: too little time"; return; fi
+  say "train M=$m, $k iterations ${resume[*]}"
+  timeout -s INT $(($(left) - reserve)) python3 -m l2o --threads 8 train franka_obstacles_l2o_gpu "${resume[@]}" \
+    "train.learner_samples=[$m]" "train.iterations=$k" 2>&1 | grep -v "$filter" | tee -a "$log"
+  if [ ! -f "$run/M$m/final.pt" ]; then
+    [ -f "$run/M$m/checkpoint.pt" ] || { say "M=$m: no finished iteration"; return; }
+    local done
+    done=$(python3 -c "import torch; print(torch.load('$run/M$m/checkpoint.pt', weights_only=False, map_location='cpu')['iteration'])") || return
+    say "closing M=$m after iteration $done"
+    l2o train franka_obstacles_l2o_gpu --resume "train.learner_samples=[$m]" "train.iterations=$done" | tee -a "$log"
   fi
+  [ -f "$run/M$m/final.pt" ] && trained+=("$m")
 }
 
-evaluate_and_pack() {
-  echo "== eval ($(date -u +%H:%M:%S) UTC, $(left) s left)" | tee -a "$log"
-  for split in test generalization; do
-    timeout 50 python3 -m l2o --threads 8 eval franka_obstacles_l2o_gpu --methods mppi,l2o "eval.split=$split" \
-      --out "runs/eval_obst_gpu_$split" --no-progress 2>&1 | grep -v "$filter" | tail -8 | tee -a "$log"
+train_plan() {  # PLAN = M:K,M:K,...  (each M keeps 30 s of eval per later M in reserve)
+  IFS=, read -ra items <<< "$1"
+  local n=${#items[@]} i=0
+  for item in "${items[@]}"; do
+    i=$((i + 1))
+    train_one "${item%%:*}" "${item##*:}" $((40 + 30 * n + 30 * (n - i)))
   done
-  echo "== paths ($(date -u +%H:%M:%S) UTC, $(left) s left)" | tee -a "$log"
-  timeout 30 python3 -m l2o --threads 8 plot paths franka_obstacles_l2o_gpu --methods mppi@512,mppi@16,l2o@16 \
-    --episodes 0,1,2 --out runs/paths_obst_gpu.png 2>&1 | grep -v "$filter" | tail -3 | tee -a "$log"
-  timeout 20 python3 -m l2o --threads 8 plot paths franka_obstacles_l2o_gpu --methods mppi@512,mppi@16,l2o@16 \
-    --episodes 0 --split generalization --out runs/paths_obst_gpu_3obst.png 2>&1 | grep -v "$filter" | tail -3 | tee -a "$log"
-  date -u +"done %H:%M:%S UTC" | tee -a "$log"
-  tar czf "$OUT/results.tar.gz" "$log" runs/eval_obst_gpu_* runs/paths_obst_gpu* "$run/learned.yaml" \
-    "$run/M16/history.json" "$run/M16/loss_curve.png" 2>/dev/null
-  python3 -c "
+}
+
+evaluate() {  # SPLIT M,M,...: tuned MPPI and the learners at those M, 30 episodes
+  local split=$1 ms=$2
+  [ -n "$ms" ] || return
+  say "eval $split at M = $ms"
+  timeout $(($(left) - 30)) python3 -m l2o --threads 8 eval franka_obstacles_l2o_gpu --methods mppi,l2o \
+    --samples "$ms" "eval.methods.l2o.samples=[$ms]" "eval.split=$split" \
+    --out "runs/eval_obst_gpu_${split}_${ms//,/_}" --no-progress 2>&1 | grep -v "$filter" | tail -12 | tee -a "$log"
+}
+
+pack() {  # [M]: results, and M's learner in float16
+  say "pack"
+  tar czf "$OUT/results.tar.gz" "$log" runs/eval_obst_gpu_* "$run/learned.yaml" "$run"/M*/history.json \
+    "$run"/M*/loss_curve.png 2>/dev/null
+  if [ -n "${1:-}" ] && [ -f "$run/M$1/final.pt" ]; then
+    python3 -c "
 import torch
-d = torch.load('$run/M16/final.pt', weights_only=False, map_location='cpu')
+d = torch.load('$run/M$1/final.pt', weights_only=False, map_location='cpu')
 d['model'] = {k: v.half() if v.is_floating_point() else v for k, v in d['model'].items()}
-torch.save(d, '/tmp/final_fp16.pt')" && split -b 15M /tmp/final_fp16.pt "$OUT/final_fp16.pt.part-"
+torch.save(d, '/tmp/final_fp16.pt')" && split -b 15M /tmp/final_fp16.pt "$OUT/M$1_final_fp16.pt.part-"
+  fi
   ls -la "$OUT"
 }
 
 probe() {  # a short timing run: one bootstrap chunk and one DAgger iteration of 128 rollouts
-  echo "== probe ($(date -u +%H:%M:%S) UTC, $(left) s left)" | tee -a "$log"
+  say "probe"
   timeout -s INT $(($(left) - 10)) python3 -m l2o --threads 8 train franka_obstacles_l2o_gpu train.bootstrap_episodes=128 \
     train.val_fraction=0.125 train.iterations=1 --run-dir runs/probe_obst_gpu 2>&1 | grep -v "$filter" | tee -a "$log"
-  date -u +"done %H:%M:%S UTC" | tee -a "$log"
   cp "$log" "$OUT/"
 }
 
+joined() { local IFS=,; echo "$*"; }
 case $phase in
-  start) setup; train_until; evaluate_and_pack ;;
+  start) setup; train_plan "$3"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-}" ;;
+  more) train_plan "$3"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-}" ;;
+  gen) evaluate generalization "$3"; pack "${4:-}" ;;
+  pack) pack "$3" ;;
   probe) setup; probe ;;
-  more) train_until; evaluate_and_pack ;;
-  *) echo "usage: $0 start|probe|more BUDGET_SECONDS" >&2; exit 2 ;;
+  *) echo "usage: $0 start|more BUDGET M:K,... [PACK_M] | gen BUDGET M,... [PACK_M] | pack M | probe BUDGET" >&2; exit 2 ;;
 esac

@@ -827,7 +827,15 @@ class DAggerTrainer(Trainer):
             )
         start = time.perf_counter()
         boot = self.bootstrap(resume)
+        # A run directory can be trained in several invocations, one sample count each
+        # (e.g. one per GPU lease, on the shared bootstrap): learners finished by earlier
+        # invocations stay listed in learned.yaml.
         finished: dict[int, Path] = {}
+        if resume:
+            for done in sorted(self.run_dir.glob("M*/final.pt")):
+                m = done.parent.name[1:]
+                if m.isdigit() and int(m) not in self.config.learner_samples:
+                    finished[int(m)] = done
         final = None
         for m in self.config.learner_samples:
             done = self.run_dir / f"M{m}" / "final.pt"
