@@ -114,3 +114,21 @@ def test_cli_merges_evals_of_the_same_episodes(tmp_path, capsys):
     (tmp_path / "c" / "eval.json").write_text(json.dumps(dict(learned, seed=8)))
     assert main(["report", "table2", str(tmp_path / "a"), str(tmp_path / "c")]) == 2
     assert "seed" in capsys.readouterr().err
+
+
+def test_table1_merges_evals_and_plots(tmp_path, capsys):
+    """Table 1 from a baseline eval and a learner eval of the same episodes: one row per N
+    with both methods' success, as from one file, plus the plot."""
+    full = _results()
+    for name, method in (("a", "mppi"), ("b", "l2o")):
+        (tmp_path / name).mkdir()
+        rows = [r for r in full["rows"] if r["method"] == method]
+        (tmp_path / name / "eval.json").write_text(json.dumps(dict(full, rows=rows)))
+    out, png = tmp_path / "t1.md", tmp_path / "t1.png"
+    args = ["report", "table", str(tmp_path / "a"), str(tmp_path / "b")]
+    assert main([*args, "--out", str(out), "--plot", str(png)]) == 0
+    text = out.read_text()
+    # N = 4: MPPI 1 of 3, L2O 2 of 3 (the rows of _results()).
+    assert "| 4 | 33.33 | 1.00 | 66.67 | 1.00 |" in text
+    assert "Table command: `l2o report table" in text
+    assert png.is_file() and png.stat().st_size > 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import shlex
 import sys
 
 from l2o.config import ConfigError
@@ -54,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     # key=value overrides may come after options too (argparse alone would reject them).
     args, extra = parser.parse_known_args(argv)
+    # What results files record as their command: global options (--threads) included.
+    args.command_line = "l2o " + shlex.join(sys.argv[1:] if argv is None else argv)
     stray = [a for a in extra if a.startswith("-") or "=" not in a]
     if stray:
         parser.error(f"unrecognized arguments: {' '.join(stray)}")

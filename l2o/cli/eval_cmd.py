@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import shlex
-import sys
 from pathlib import Path
 
 from l2o.config import ConfigError
@@ -61,7 +59,7 @@ def run(args) -> int:
                 f"--methods: unknown method {unknown[0]!r}; config has {', '.join(methods)}"
             )
         config.eval["methods"] = {m: methods[m] for m in wanted}
-    command = "l2o " + shlex.join(sys.argv[1:])  # global options (--threads) included
+    command = args.command_line
     results = evaluate(config, config_dir(args.config), not args.no_progress, command)
     results["config"] = args.config
     out = Path(args.out or Path(config.output_dir) / f"eval_{results['task']}")

@@ -5,8 +5,6 @@ end-effector paths of several methods in the same episodes, in 3D (the paper's F
 
 from __future__ import annotations
 
-import shlex
-import sys
 from pathlib import Path
 
 
@@ -48,7 +46,7 @@ def run_paths_cmd(args) -> int:
     png = plot_paths(result, out, args.title)
     from datetime import datetime, timezone
 
-    command = "l2o " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    command = args.command_line
     info = write_summary(
         result,
         png.with_suffix(".json"),

@@ -1,6 +1,7 @@
-"""``l2o report {table,table2} RESULTS...``: tables from an ``l2o eval`` JSON (or its folder).
+"""``l2o report {table,table2} RESULTS...``: tables from ``l2o eval`` JSONs (or their folders).
 
-* ``table``: success rate and time per step per sample count (the paper's Table 1).
+* ``table``: success rate and time per step per sample count (the paper's Table 1), and
+  with ``--plot`` success against the sample count.
 * ``table2``: trajectory length (all runs) and average jerk (successful runs) of a learned
   method relative to MPPI at the same sample count (the paper's Table 2,
   :mod:`l2o.eval.table2`).
@@ -8,8 +9,6 @@
 
 from __future__ import annotations
 
-import shlex
-import sys
 from pathlib import Path
 
 
@@ -17,8 +16,14 @@ def add_parser(sub) -> None:
     p = sub.add_parser("report", help="tables (Table 1, Table 2) from l2o eval results")
     kinds = p.add_subparsers(dest="report", metavar="TABLE", required=True)
     t1 = kinds.add_parser("table", help="success rate and ms per step per sample count")
-    t1.add_argument("results", help="eval.json or the folder holding it")
+    t1.add_argument(
+        "results",
+        nargs="+",
+        help="eval.json or the folder holding it; several (the same episodes) are merged, "
+        "a later file's row replacing an earlier one's for the same method and N",
+    )
     t1.add_argument("--out", help="write the Markdown here too")
+    t1.add_argument("--plot", help="write the success-vs-samples plot (PNG) here")
     t1.set_defaults(func=run_table)
     t2 = kinds.add_parser(
         "table2", help="relative trajectory length (all runs) and jerk (successful runs)"
@@ -39,22 +44,26 @@ def add_parser(sub) -> None:
     t2.set_defaults(func=run_table2)
 
 
-def _command() -> str:
-    return "l2o " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-
-
 def run_table(args) -> int:
-    from l2o.eval.report import provenance, table
-    from l2o.eval.table2 import load_results
+    from l2o.eval.report import plot, provenance, table
+    from l2o.eval.table2 import merge_results
 
-    results = load_results(args.results)
+    results = merge_results(args.results)
     print(table(results))
     print(provenance(results))
+    if len(args.results) > 1:
+        print(f"Table command: `{args.command_line}`.")
     if args.out:
         Path(args.out).write_text(
-            table(results, markdown=True) + "\n\n" + provenance(results) + "\n"
+            table(results, markdown=True)
+            + "\n\n"
+            + provenance(results)
+            + (f"\n\nTable command: `{args.command_line}`." if len(args.results) > 1 else "")
+            + "\n"
         )
         print(f"wrote {args.out}")
+    if args.plot:
+        print(f"wrote {plot(results, args.plot)}")
     return 0
 
 
@@ -63,7 +72,7 @@ def run_table2(args) -> int:
 
     results = merge_results(args.results)
     text = table2_markdown(
-        results, args.learned, args.baseline, _command(), args.length_key, args.jerk_key
+        results, args.learned, args.baseline, args.command_line, args.length_key, args.jerk_key
     )
     out = (
         Path(args.out)

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import shlex
-import sys
-
 from l2o.cli.eval_cmd import parse_samples
 
 
@@ -31,7 +28,7 @@ def run(args) -> int:
     if args.out:
         overrides.append(f"tune.output={args.out}")
     config = experiment_config(args.config, overrides)
-    command = "l2o " + shlex.join(sys.argv[1:])  # global options (--threads) included
+    command = args.command_line
     result = tune(config, not args.no_progress, command)
     path = write_tuned(result, config.tune.get("output", "tuned.yaml"))
     for n, entry in result["samples"].items():
