@@ -20,6 +20,7 @@
 #        bash tools/device_obstacles_gpu.sh more 570 128:3,256:3,512:2 64
 #      the same for more sample counts (resuming the run: the bootstrap is reused and
 #      learned.yaml keeps every finished M).
+#   Without a plan: 16:12 (the config's schedule), packing M = 16.
 #   4) bash tools/device_obstacles_gpu.sh gen 300 16,32,64 128   evaluates MPPI and the
 #      learners on the held-out three-sphere set;  ... pack 256  only packs.
 #   (or `probe BUDGET`: the set-up, then one bootstrap chunk and one iteration of 128
@@ -119,8 +120,8 @@ probe() {  # a short timing run: one bootstrap chunk and one DAgger iteration of
 
 joined() { local IFS=,; echo "$*"; }
 case $phase in
-  start) setup; train_plan "$3"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-}" ;;
-  more) train_plan "$3"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-}" ;;
+  start) setup; train_plan "${3:-16:12}"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-16}" ;;
+  more) train_plan "${3:-16:12}"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-16}" ;;
   gen) evaluate generalization "$3"; pack "${4:-}" ;;
   pack) pack "$3" ;;
   probe) setup; probe ;;

@@ -12,6 +12,11 @@
 # device time and closed after iteration 6). 30 test episodes at M = 16: 33.33 % on the H100
 # (tuned MPPI there 26.67 %), 43.33 % on the 2-core CPU (MPPI 30.00 %; the paper's L2O
 # 46.67 %); see the README's "Franka Obstacles learner trained on a GPU".
+# M = 32 ... 512 (session 6, NVIDIA H200, `bash tools/device_obstacles_gpu.sh start 560
+# 32:4,64:3 32` then `... more 465 128:2,256:2,512:2`; one bootstrap of 512 episodes in
+# 101 s, then 4 / 3 / 2 / 2 / 2 iterations at M = 32 / 64 / 128 / 256 / 512, 24-36 s each):
+# 26.67 / 26.67 / 20.00 / 36.67 / 56.67 % on the 30 test episodes on the H200, tuned MPPI
+# there 70.00 / 66.67 / 70.00 / 76.67 / 73.33 %: below MPPI at every one of these counts.
 #
 # Paper -> here: 1024 bootstrap episodes -> 512 and 20 iterations -> 12 (what fits two or
 #   three 10-minute calls of the device tool, iterations first; an interrupted run resumes
