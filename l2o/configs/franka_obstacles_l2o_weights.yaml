@@ -13,16 +13,17 @@
 # bootstrap (runs/train_franka_obstacles_l2o/bootstrap, 64 episodes):
 #   l2o --threads 1 train franka_obstacles_l2o --resume 'train.learner_samples=[512]' train.iterations=0 \
 #     'train.learner={name: learned_weights, hidden: 4096, dropout: 0.1, temperature: 0.01}' \
-#     --run-dir runs/train_obst_weights_m512          (and the same with 128)
+#     --run-dir runs/train_obst_weights_m512          (and the same with 256, 128)
 # which is this file's schedule; `l2o train franka_obstacles_l2o_weights` collects its own
 # bootstrap first (~30 minutes on one core). Measured: README, "Franka Obstacles learners
-# for 32-512 samples".
+# for 32-512 samples": 30 test episodes at 512 / 256 / 128 samples, 73.33 / 33.33 /
+# 33.33 % (tuned MPPI 73.33 / 76.67 / 70.00 %).
 include: franka_obstacles_l2o.yaml
 train:
-  learner_samples: [512, 128]
+  learner_samples: [512, 256, 128]
   iterations: 0
   learner: {name: learned_weights, hidden: 4096, dropout: 0.1, temperature: 0.01}
 eval:
   methods:
     mppi: {}
-    l2o: {tuned: runs/train_franka_obstacles_l2o_weights/learned.yaml, samples: [512, 128]}
+    l2o: {tuned: runs/train_franka_obstacles_l2o_weights/learned.yaml, samples: [512, 256, 128]}
