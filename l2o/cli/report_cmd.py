@@ -12,28 +12,27 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def add_parser(sub) -> None:
-    p = sub.add_parser("report", help="tables (Table 1, Table 2) from l2o eval results")
-    kinds = p.add_subparsers(dest="report", metavar="TABLE", required=True)
-    t1 = kinds.add_parser("table", help="success rate and ms per step per sample count")
-    t1.add_argument(
+def _add_results(parser) -> None:
+    parser.add_argument(
         "results",
         nargs="+",
         help="eval.json or the folder holding it; several (the same episodes) are merged, "
         "a later file's row replacing an earlier one's for the same method and N",
     )
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("report", help="tables (Table 1, Table 2) from l2o eval results")
+    kinds = p.add_subparsers(dest="report", metavar="TABLE", required=True)
+    t1 = kinds.add_parser("table", help="success rate and ms per step per sample count")
+    _add_results(t1)
     t1.add_argument("--out", help="write the Markdown here too")
     t1.add_argument("--plot", help="write the success-vs-samples plot (PNG) here")
     t1.set_defaults(func=run_table)
     t2 = kinds.add_parser(
         "table2", help="relative trajectory length (all runs) and jerk (successful runs)"
     )
-    t2.add_argument(
-        "results",
-        nargs="+",
-        help="eval.json or the folder holding it; several (the same episodes) are merged, "
-        "a later file's row replacing an earlier one's for the same method and N",
-    )
+    _add_results(t2)
     t2.add_argument("--learned", default="l2o", help="the learned method (default l2o)")
     t2.add_argument("--baseline", default="mppi", help="the baseline method (default mppi)")
     t2.add_argument("--length-key", default="path_length", help="per-episode length metric")
@@ -49,17 +48,13 @@ def run_table(args) -> int:
     from l2o.eval.table2 import merge_results
 
     results = merge_results(args.results)
+    # A merged table names the command that merged it beside the evals' own.
+    merged = f"\n\nTable command: `{args.command_line}`." if len(args.results) > 1 else ""
     print(table(results))
-    print(provenance(results))
-    if len(args.results) > 1:
-        print(f"Table command: `{args.command_line}`.")
+    print(provenance(results) + merged)
     if args.out:
         Path(args.out).write_text(
-            table(results, markdown=True)
-            + "\n\n"
-            + provenance(results)
-            + (f"\n\nTable command: `{args.command_line}`." if len(args.results) > 1 else "")
-            + "\n"
+            table(results, markdown=True) + "\n\n" + provenance(results) + merged + "\n"
         )
         print(f"wrote {args.out}")
     if args.plot:
