@@ -17,8 +17,9 @@ import yaml
 from l2o.api import CONFIG_DIR, build_controller, experiment_config
 from l2o.eval.evaluate import method_config
 from l2o.trainers.bc import BCTrainer
-from l2o.trainers.dagger import DAggerTrainer, beta_schedule
-from l2o.updates.learned import LearnedUpdate
+from l2o.trainers.dagger import DAggerTrainer, beta_schedule, restore_buffer
+from l2o.updates.learned import LearnedUpdate, ResidualLearnedUpdate, load_checkpoint
+from l2o.updates.mppi import MPPIConfig, MPPIUpdate
 
 #: A tiny Cartpole problem: 20-step episodes, horizon 8, expert N = 6, learner M = 2.
 TINY = {
@@ -157,6 +158,30 @@ def test_tiny_dagger_run_lowers_validation_loss(tmp_path):
     raw = method_config(trainer.experiment, {"tuned": str(moved / "learned.yaml")}, 2, None)
     assert raw["update"]["checkpoint"] == str(moved / "M2" / "final.pt")
     assert isinstance(build_controller(experiment_config(raw)).update_rule, LearnedUpdate)
+
+
+def test_residual_learner_starts_at_mppi_over_its_own_candidates(tmp_path):
+    """A fresh ``learned_residual`` scores exactly M-sample MPPI's validation loss, with the
+    candidates drawn by the learner's own eval-time controller (the trainer instead
+    rebuilds them from the expert's sample set), and training keeps a network no worse."""
+    learner = {"name": "learned_residual", "hidden": 32, "temperature": 0.3}
+    trainer = tiny_trainer(tmp_path, iterations=1, learner=learner)
+    final = trainer.fit()
+    history = torch.load(final, weights_only=False)["history"]
+    raw = method_config(trainer.experiment, {"tuned": str(tmp_path / "learned.yaml")}, 2, None)
+    ctrl = build_controller(experiment_config(raw))
+    assert isinstance(ctrl.update_rule, ResidualLearnedUpdate)
+    net = ctrl.update_rule.net  # its input statistics are the ones fitted before training
+    n_train, n_val = trainer.bootstrap_split()
+    val = restore_buffer(tmp_path / "bootstrap" / "val", n_val * 20, n_val * 20)[: n_val * 20]
+    mean, cov = val["shifted_mean"], val["shifted_cov"]
+    candidates = torch.cat([ctrl.sample_controls(mean, cov), val["extra_controls"]], dim=1)
+    costs = val["costs"][:, trainer.learner_columns(2)]
+    mppi = MPPIUpdate(MPPIConfig(temperature=0.3), 4, 8, 1).update(mean, cov, costs, candidates)
+    loss = net.target_loss(mppi.mean, cov, val["expert_mean"], val["expert_cov"]).mean()
+    assert history[0]["start_val"] == pytest.approx(float(loss), rel=1e-5)
+    assert history[-1]["best_val"] <= history[0]["start_val"]
+    assert load_checkpoint(final)["plugin"] == "learned_residual"
 
 
 def test_bc_uses_expert_data_only(tmp_path):

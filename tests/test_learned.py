@@ -13,9 +13,11 @@ from l2o.updates.learned import (
     LearnedUpdate,
     NetSpec,
     PlainLearnedUpdate,
+    ResidualLearnedUpdate,
     UpdateNet,
     WeightsLearnedUpdate,
 )
+from l2o.updates.mppi import MPPIConfig, MPPIUpdate
 
 
 def problem(b=3, m=4, h=5, a=2, seed=0):
@@ -136,7 +138,9 @@ def trained_like(cls=LearnedUpdate, m=4, h=5, a=2) -> LearnedUpdate:
     return rule
 
 
-@pytest.mark.parametrize("cls", [LearnedUpdate, PlainLearnedUpdate, WeightsLearnedUpdate])
+@pytest.mark.parametrize(
+    "cls", [LearnedUpdate, PlainLearnedUpdate, WeightsLearnedUpdate, ResidualLearnedUpdate]
+)
 def test_checkpoint_round_trip_identical_outputs(tmp_path, cls):
     rule = trained_like(cls)
     path = rule.save(tmp_path / "net.pt")
@@ -208,3 +212,32 @@ def test_plain_ablation_has_no_gate_and_weights_ablation_reads_weights():
     feats = weights.net.cost_features(costs)
     torch.testing.assert_close(feats.sum(-1), torch.ones(1))
     assert feats[0, 3] == 0 and feats[0, 0] > feats[0, 1] > feats[0, 2]
+
+
+def test_residual_starts_as_mppi_and_adds_its_correction():
+    """learned_residual before training is M-sample MPPI at its temperature (the reference:
+    :class:`MPPIUpdate`), failed samples included; a nonzero last-layer bias then shifts
+    the mean by exactly bias * mean_scale."""
+    b, m, h, a = 4, 6, 5, 2
+    rule = ResidualLearnedUpdate(LearnedConfig(hidden=16, temperature=0.5), m, h, a)
+    mppi = MPPIUpdate(MPPIConfig(temperature=0.5), m, h, a)
+    mean, cov, costs = problem(b, m, h, a, seed=4)
+    costs = costs / 10.0  # spread of ~1: weights neither uniform nor one-hot at T = 0.5
+    costs[0, 2] = float("inf")
+    samples = torch.randn(b, m, h, a, generator=torch.Generator().manual_seed(5))
+    out, ref = rule.update(mean, cov, costs, samples), mppi.update(mean, cov, costs, samples)
+    torch.testing.assert_close(out.mean, ref.mean)
+    assert torch.equal(out.cov, cov)
+    assert not torch.allclose(ref.mean, mean)  # the MPPI step is not the identity here
+    with torch.no_grad():
+        rule.net.mlp[-1].bias.copy_(torch.linspace(-1, 1, h * a))
+        rule.net.mean_scale.fill_(0.5)
+    shifted = rule.update(mean, cov, costs, samples).mean
+    torch.testing.assert_close(
+        shifted - ref.mean, 0.5 * torch.linspace(-1, 1, h * a).view(h, a).expand(b, h, a)
+    )
+
+
+def test_residual_has_no_learned_covariance():
+    with pytest.raises(ConfigError, match="learn_cov"):
+        ResidualLearnedUpdate(LearnedConfig(hidden=8, learn_cov=True), 4, 5, 2)

@@ -103,6 +103,17 @@ def test_ppo_starts_from_a_dagger_checkpoint(tmp_path):
         _trainer(tmp_path / "run2", init_checkpoint=str(wrong)).fit()
 
 
+def test_ppo_refuses_the_residual_learner(tmp_path):
+    """learned_residual needs every candidate for its MPPI step, which PPO's policy does
+    not see: refused by name, as a fresh learner and as an initial checkpoint."""
+    with pytest.raises(ConfigError, match="learned_residual"):
+        _trainer(tmp_path / "a", learner={"name": "learned_residual", "hidden": 16}).fit()
+    spec = NetSpec(10, 1, 4, hidden=16, gated=False, cost_input="weights", prior="mppi")
+    init = save_checkpoint(UpdateNet(spec), tmp_path / "r.pt", plugin="learned_residual")
+    with pytest.raises(ConfigError, match="learned_residual"):
+        _trainer(tmp_path / "b", init_checkpoint=str(init)).fit()
+
+
 def test_learned_sampler_starts_as_bspline_and_round_trips(tmp_path):
     learned = LearnedSampler(LearnedSampler.make_config({}), 6, 10, 1)
     spline = BSplineSampler(BSplineSampler.make_config({}), 6, 10, 1)

@@ -25,6 +25,8 @@
 #      learners on the held-out three-sphere set;  ... pack 256  only packs.
 #   (or `probe BUDGET`: the set-up, then one bootstrap chunk and one iteration of 128
 #    rollouts, for timings)
+#   CONFIG=name (default franka_obstacles_l2o_gpu) trains and evaluates another config
+#   (e.g. franka_obstacles_l2o_residual_gpu) in runs/train_<name>, evals in runs/eval_<name>_*.
 set -uo pipefail
 export PYTHONUNBUFFERED=1 MUJOCO_GL=egl
 OUT=${OUT:-runs/device}
@@ -32,7 +34,9 @@ phase=$1
 budget=${2:-570}
 begin=$(date +%s)
 left() { echo $((budget - ($(date +%s) - begin))); }
-run=runs/train_franka_obstacles_l2o_gpu
+config=${CONFIG:-franka_obstacles_l2o_gpu}
+run=runs/train_$config
+evals=runs/eval_$config
 log=runs/device_obstacles_log.txt
 mkdir -p runs "$OUT"
 export PYTHONPATH=/tmp/site:/tmp/site2:$PWD
@@ -67,14 +71,14 @@ train_one() {  # M K RESERVE: train M with up to K iterations, keeping RESERVE s
   [ "$fit" -lt "$k" ] && k=$fit
   if [ "$k" -lt 1 ]; then say "M=$m skipped: too little time"; return; fi
   say "train M=$m, $k iterations ${resume[*]}"
-  timeout -s INT $(($(left) - reserve)) python3 -m l2o --threads 8 train franka_obstacles_l2o_gpu "${resume[@]}" \
+  timeout -s INT $(($(left) - reserve)) python3 -m l2o --threads 8 train "$config" "${resume[@]}" \
     "train.learner_samples=[$m]" "train.iterations=$k" 2>&1 | grep -v "$filter" | tee -a "$log"
   if [ ! -f "$run/M$m/final.pt" ]; then
     [ -f "$run/M$m/checkpoint.pt" ] || { say "M=$m: no finished iteration"; return; }
     local done
     done=$(python3 -c "import torch; print(torch.load('$run/M$m/checkpoint.pt', weights_only=False, map_location='cpu')['iteration'])") || return
     say "closing M=$m after iteration $done"
-    l2o train franka_obstacles_l2o_gpu --resume "train.learner_samples=[$m]" "train.iterations=$done" | tee -a "$log"
+    l2o train "$config" --resume "train.learner_samples=[$m]" "train.iterations=$done" | tee -a "$log"
   fi
   [ -f "$run/M$m/final.pt" ] && trained+=("$m")
 }
@@ -92,14 +96,14 @@ evaluate() {  # SPLIT M,M,...: tuned MPPI and the learners at those M, 30 episod
   local split=$1 ms=$2
   [ -n "$ms" ] || return
   say "eval $split at M = $ms"
-  timeout $(($(left) - 30)) python3 -m l2o --threads 8 eval franka_obstacles_l2o_gpu --methods mppi,l2o \
+  timeout $(($(left) - 30)) python3 -m l2o --threads 8 eval "$config" --methods mppi,l2o \
     --samples "$ms" "eval.methods.l2o.samples=[$ms]" "eval.split=$split" \
-    --out "runs/eval_obst_gpu_${split}_${ms//,/_}" --no-progress 2>&1 | grep -v "$filter" | tail -12 | tee -a "$log"
+    --out "${evals}_${split}_${ms//,/_}" --no-progress 2>&1 | grep -v "$filter" | tail -12 | tee -a "$log"
 }
 
 pack() {  # [M]: results, and M's learner in float16
   say "pack"
-  tar czf "$OUT/results.tar.gz" "$log" runs/eval_obst_gpu_* "$run/learned.yaml" "$run"/M*/history.json \
+  tar czf "$OUT/results.tar.gz" "$log" "$evals"_* "$run/learned.yaml" "$run"/M*/history.json \
     "$run"/M*/loss_curve.png 2>/dev/null
   if [ -n "${1:-}" ] && [ -f "$run/M$1/final.pt" ]; then
     python3 -c "
@@ -113,7 +117,7 @@ torch.save(d, '/tmp/final_fp16.pt')" && split -b 15M /tmp/final_fp16.pt "$OUT/M$
 
 probe() {  # a short timing run: one bootstrap chunk and one DAgger iteration of 128 rollouts
   say "probe"
-  timeout -s INT $(($(left) - 10)) python3 -m l2o --threads 8 train franka_obstacles_l2o_gpu train.bootstrap_episodes=128 \
+  timeout -s INT $(($(left) - 10)) python3 -m l2o --threads 8 train "$config" train.bootstrap_episodes=128 \
     train.val_fraction=0.125 train.iterations=1 --run-dir runs/probe_obst_gpu 2>&1 | grep -v "$filter" | tee -a "$log"
   cp "$log" "$OUT/"
 }

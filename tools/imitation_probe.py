@@ -92,10 +92,12 @@ def main() -> None:
         for chunk in val.split(256):
             chosen.append(candidates(chunk)[:, cols])
         chosen = torch.cat(chosen)
+        first = {"keep the shifted mean": mean}
         for temperature in (0.01, 0.1, 1.0):
             w = softmax_weights(costs, temperature)[:, :, None, None]
-            print(f"  MPPI({args.m}), T = {temperature:<5}      {loss((w * chosen).sum(1)):.4f}")
-        first = {"keep the shifted mean": mean}
+            pred = (w * chosen).sum(1)
+            print(f"  MPPI({args.m}), T = {temperature:<5}      {loss(pred):.4f}")
+            first[f"MPPI({args.m}), T = {temperature}"] = pred
         if final.is_file():
             k = net.spec.sequence_inputs
             pred, _ = net(mean, cov, costs, chosen[:, -k:] if k else None)

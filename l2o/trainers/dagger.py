@@ -89,8 +89,9 @@ class ImitationConfig:
     """Experiment-config overrides for the expert only (e.g. a temperature tuned for N).
     The learner inherits the expert's controller and sampler, only with M samples."""
     learner: dict = field(default_factory=lambda: {"name": "learned"})
-    """Update-rule spec of the learner: ``learned``, ``learned_plain`` or
-    ``learned_weights`` with its architecture fields (hidden, dropout, learn_cov...)."""
+    """Update-rule spec of the learner: ``learned``, ``learned_plain``,
+    ``learned_weights`` or ``learned_residual`` with its architecture fields (hidden,
+    dropout, learn_cov...)."""
     bootstrap_episodes: int = 1024
     """Expert-only episodes collected first (paper: 1024)."""
     val_fraction: float = 0.1
@@ -553,16 +554,36 @@ class DAggerTrainer(Trainer):
         )
 
     @torch.no_grad()
+    def _prior(self, data: TensorDictBase, cols: torch.Tensor, net) -> torch.Tensor | None:
+        """The network's MPPI prior (R, H, A) on a block of rows, or None without one.
+
+        Its M candidates are rebuilt from the fixed sample set as the controller drew
+        them (samples are not stored), 256 rows at a time: all of them at once would
+        take R * M * H * A floats.
+        """
+        if net.spec.prior == "none":
+            return None
+        m = len(cols) - self.extras
+        out = []
+        for rows in data.split(256):
+            mean, cov = rows.get("shifted_mean"), rows.get("shifted_cov")
+            samples = self.expert.sample_controls(mean, cov)[:, :m]
+            candidates = torch.cat([samples, rows.get("extra_controls")], dim=1)
+            out.append(net.prior_mean(rows.get("costs")[:, cols], candidates))
+        return torch.cat(out)
+
+    @torch.no_grad()
     def validation_loss(self, learner: LearnedUpdate, val: TensorDictBase, cols) -> float:
         """Mean imitation loss of the learner on the validation rows (dropout off)."""
         net = learner.net
         net.eval()
         total, count = 0.0, 0
         for chunk in val.split(4096):
+            chunk = chunk.to(self.device)
             mean, cov, costs, seqs, y_mean, y_cov = self._batches(
-                chunk.to(self.device), cols, net.spec.sequence_inputs
+                chunk, cols, net.spec.sequence_inputs
             )
-            new_mean, new_cov = net(mean, cov, costs, seqs)
+            new_mean, new_cov = net(mean, cov, costs, seqs, self._prior(chunk, cols, net))
             loss = net.target_loss(new_mean, new_cov, y_mean, y_cov)
             total += float(loss.sum())
             count += loss.shape[0]
@@ -593,7 +614,9 @@ class DAggerTrainer(Trainer):
         steps = 0
         k = net.spec.sequence_inputs
         # The aggregate moves to the network's device once (rows are kept on the CPU).
-        mean, cov, costs, seqs, y_mean, y_cov = self._batches(data.to(self.device), cols, k)
+        data = data.to(self.device)
+        mean, cov, costs, seqs, y_mean, y_cov = self._batches(data, cols, k)
+        prior = self._prior(data, cols, net)
         bar = tqdm(total=cfg.epochs, desc=desc, unit="epoch", leave=False, disable=not cfg.progress)
         bar.set_postfix(val=f"{best_val:.4g}")
         running, seen = torch.zeros((), device=self.device), 0
@@ -602,7 +625,13 @@ class DAggerTrainer(Trainer):
             perm = torch.randperm(rows, generator=generator).to(self.device)
             for i in range(0, rows, cfg.batch_size):
                 idx = perm[i : i + cfg.batch_size]
-                new_mean, new_cov = net(mean[idx], cov[idx], costs[idx], seqs[idx] if k else None)
+                new_mean, new_cov = net(
+                    mean[idx],
+                    cov[idx],
+                    costs[idx],
+                    seqs[idx] if k else None,
+                    prior[idx] if prior is not None else None,
+                )
                 loss = net.target_loss(new_mean, new_cov, y_mean[idx], y_cov[idx]).mean()
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()

@@ -355,6 +355,12 @@ class PPOTrainer(Trainer):
                     )
             if spec.learn_cov:
                 raise ConfigError("train.init_checkpoint: PPO fine-tunes mean-only networks")
+            if spec.prior != "none":
+                raise ConfigError(
+                    f"train.init_checkpoint: {path} is a {data.get('plugin')!r} network "
+                    "(an MPPI step plus a correction); PPO fine-tunes learned, "
+                    "learned_plain and learned_weights networks"
+                )
             self.plugin = data.get("plugin", "learned")
             net = UpdateNet(spec)
             net.load_state_dict(data["model"])
@@ -368,6 +374,12 @@ class PPOTrainer(Trainer):
             lcfg.sequence_inputs = int(self.extras > 0 and self.experiment_include_best())
         if lcfg.learn_cov:
             raise ConfigError("train.learner.learn_cov: PPO fine-tunes mean-only networks")
+        if cls.prior != "none":
+            raise ConfigError(
+                f"train.learner.name: PPO does not train {cls.plugin!r} (its MPPI step needs "
+                "the candidates, which PPO's policy does not see); valid: learned, "
+                "learned_plain, learned_weights"
+            )
         self.plugin = cls.plugin
         rule = cls(lcfg, n_in, self.horizon, self.action_dim)
         self._fit_fresh_normalizer(rule.net)

@@ -16,7 +16,12 @@ Plugins:
 
 * ``learned`` -- the gated network on costs (the paper's choice);
 * ``learned_plain`` -- ablation: an ungated MLP, mu = h_mu;
-* ``learned_weights`` -- ablation: softmax sample weights instead of costs as input.
+* ``learned_weights`` -- ablation: softmax sample weights instead of costs as input;
+* ``learned_residual`` -- beyond the paper: the M-sample MPPI step plus a learned
+  correction, mu = sum_i w_i U_i + delta_phi (weights w at ``temperature``, read as the
+  input too). The correction's last layer starts at zero, so before training the rule
+  *is* MPPI at that temperature, and a trainer that keeps its validation-best network
+  never ends worse than MPPI on the imitation loss.
 
 :class:`UpdateNet` is a plain ``torch.nn.Module`` on tensors; the :class:`LearnedUpdate`
 rule around it is the TensorDict boundary. A checkpoint is a dict with ``"meta"`` (the
@@ -53,6 +58,7 @@ INPUT_CLIP = 10.0
 
 CostInput = Literal["costs", "weights"]
 CostNorm = Literal["dataset", "relative", "minmax"]
+Prior = Literal["none", "mppi"]
 
 
 @dataclass
@@ -84,7 +90,12 @@ class NetSpec:
     """K: also read the control sequences of the last K candidates. The samples are a
     function of (mean, cov), but an appended previous-best candidate is not."""
     temperature: float = 1.0
-    """Softmax temperature of the "weights" input."""
+    """Softmax temperature of the "weights" input (and of the "mppi" prior)."""
+    prior: Prior = "none"
+    """"none": the gated or plain proposal h_mu; "mppi": mu = MPPI's weighted mean of all
+    M candidates at ``temperature`` plus the network's correction (ungated; zero at
+    initialisation). The candidates are an input of :meth:`UpdateNet.prior_mean`, not of
+    the MLP."""
     min_cov: float = 1e-6
     """Floor on a learned covariance."""
 
@@ -117,9 +128,12 @@ class UpdateNet(nn.Module):
             nn.Dropout(spec.dropout),
             nn.Linear(spec.hidden, out),
         )
-        # Start near "keep the warm start, propose the shifted mean": small last layer.
+        if spec.prior == "mppi" and (spec.gated or spec.learn_cov):
+            raise ValueError("the mppi prior is an ungated, mean-only update")
+        # Start near "keep the warm start, propose the shifted mean": small last layer;
+        # with the MPPI prior, exactly MPPI: a zero correction.
         with torch.no_grad():
-            self.mlp[-1].weight.mul_(0.1)
+            self.mlp[-1].weight.mul_(0.0 if spec.prior == "mppi" else 0.1)
             self.mlp[-1].bias.zero_()
         for name, size in (("mean", d), ("logcov", d), ("cost", 1), ("level", 1)):
             self.register_buffer(f"{name}_loc", torch.zeros(size))
@@ -205,19 +219,38 @@ class UpdateNet(nn.Module):
         return x.clamp(-INPUT_CLIP, INPUT_CLIP)
 
     # -- the update ---------------------------------------------------------------------
+    def prior_mean(self, costs: torch.Tensor, candidates: torch.Tensor) -> torch.Tensor:
+        """The "mppi" prior: sum_i w_i U_i with w = softmax(-costs / temperature).
+
+        Args:
+            costs: (B, M) costs of all M candidates (+inf: weight 0).
+            candidates: (B, M, H, A) their control sequences.
+        Returns:
+            (B, H, A).
+        """
+        w = softmax_weights(costs, self.spec.temperature)
+        return torch.einsum("bm,bmha->bha", w, candidates)
+
     def forward(
         self,
         mean: torch.Tensor,
         cov: torch.Tensor,
         costs: torch.Tensor,
         sequences: torch.Tensor | None = None,
+        prior: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """New (mean, cov), each (B, H, A), from shifted mean, cov (B, H, A), costs (B, M)
-        (and the last K candidates' sequences (B, K, H, A) when the spec reads them)."""
+        (and the last K candidates' sequences (B, K, H, A) when the spec reads them; the
+        "mppi" prior's :meth:`prior_mean` (B, H, A) when the spec has one)."""
         out = self.mlp(self.inputs(mean, cov, costs, sequences))
         d = self.spec.horizon * self.spec.action_dim
         shape = mean.shape
         chunks = out.split(d, dim=-1)
+        if self.spec.prior == "mppi":
+            if prior is None:
+                raise ValueError("this network corrects MPPI's step: pass prior (B, H, A)")
+            # The correction in the mean's standardised units (no offset: zero is MPPI).
+            return prior + (chunks[0] * self.mean_scale).reshape(shape), cov
         # Proposals live in standardised units: denormalise with the input statistics so
         # the network's output scale matches its inputs' at initialisation.
         h_mu = (chunks[0] * self.mean_scale + self.mean_loc).reshape(shape)
@@ -326,7 +359,8 @@ class LearnedConfig:
     network cannot tell where that candidate lies). None: trainers choose from the
     controller (1 with ``include_best``, else 0); 0 outside a trainer."""
     temperature: float = 1.0
-    """Softmax temperature of the weights input (``learned_weights`` only)."""
+    """Softmax temperature of the weights input and of the MPPI step that
+    ``learned_residual`` corrects (``learned_weights`` and ``learned_residual`` only)."""
 
     def __post_init__(self):
         if self.hidden < 1:
@@ -354,9 +388,15 @@ class LearnedUpdate(UpdateRule):
     plugin: ClassVar[str] = "learned"
     gated: ClassVar[bool] = True
     cost_input: ClassVar[CostInput] = "costs"
+    prior: ClassVar[Prior] = "none"
 
     def __init__(self, config: LearnedConfig, num_samples: int, horizon: int, action_dim: int):
         super().__init__(config, num_samples, horizon, action_dim)
+        if self.prior != "none" and config.learn_cov:
+            raise ConfigError(
+                f"{self.plugin}: learn_cov must be false (the MPPI step it corrects is "
+                "mean-only); use learned or learned_plain to learn the covariance"
+            )
         if config.checkpoint is None:
             spec = NetSpec(
                 horizon=horizon,
@@ -370,6 +410,7 @@ class LearnedUpdate(UpdateRule):
                 cost_norm=config.cost_norm,
                 sequence_inputs=config.sequence_inputs or 0,
                 temperature=config.temperature,
+                prior=self.prior,
             )
             self.net = UpdateNet(spec)
             self.checkpoint_path: Path | None = None
@@ -415,17 +456,17 @@ class LearnedUpdate(UpdateRule):
         k = self.net.spec.sequence_inputs
         dtype = self.net.mean_loc.dtype
         if mean.dtype != dtype:  # e.g. a float64 controller around a float32 network
-            new_mean, new_cov = self.net(
-                mean.to(dtype),
-                cov.to(dtype),
-                costs.to(dtype),
-                samples[:, -k:].to(dtype) if k else None,
-            )
-            # A fixed covariance passes through untouched (no float32 round trip).
-            new_cov = new_cov.to(cov.dtype) if self.net.spec.learn_cov else cov
-            return new_mean.to(mean.dtype), new_cov, state
-        new_mean, new_cov = self.net(mean, cov, costs, samples[:, -k:] if k else None)
-        return new_mean, new_cov, state
+            mean_in, cov_in = mean.to(dtype), cov.to(dtype)
+            costs, samples = costs.to(dtype), samples.to(dtype)
+        else:
+            mean_in, cov_in = mean, cov
+        prior = self.net.prior_mean(costs, samples) if self.net.spec.prior != "none" else None
+        new_mean, new_cov = self.net(
+            mean_in, cov_in, costs, samples[:, -k:] if k else None, prior=prior
+        )
+        # A fixed covariance passes through untouched (no float32 round trip).
+        new_cov = new_cov.to(cov.dtype) if self.net.spec.learn_cov else cov
+        return new_mean.to(mean.dtype), new_cov, state
 
     def save(self, path: str | Path, **extra) -> Path:
         """Write this rule's network as a loadable checkpoint."""
@@ -446,5 +487,18 @@ class WeightsLearnedUpdate(LearnedUpdate):
     cost_input: ClassVar[CostInput] = "weights"
 
 
+class ResidualLearnedUpdate(LearnedUpdate):
+    """Beyond the paper: MPPI's step at ``temperature`` plus a learned correction that
+    starts at zero (the network reads the softmax weights, as ``learned_weights``)."""
+
+    plugin: ClassVar[str] = "learned_residual"
+    gated: ClassVar[bool] = False
+    cost_input: ClassVar[CostInput] = "weights"
+    prior: ClassVar[Prior] = "mppi"
+
+
 #: Registered name -> rule class, for trainers building a learner from a spec name.
-RULES = {cls.plugin: cls for cls in (LearnedUpdate, PlainLearnedUpdate, WeightsLearnedUpdate)}
+RULES = {
+    cls.plugin: cls
+    for cls in (LearnedUpdate, PlainLearnedUpdate, WeightsLearnedUpdate, ResidualLearnedUpdate)
+}
