@@ -117,8 +117,9 @@ def test_cost_normalisations_and_sequence_inputs(cost_norm, k):
         assert not torch.equal(rule.update(mean, cov, costs, other).mean, out.mean)
 
 
-def test_nonfinite_costs_give_finite_updates():
-    rule = LearnedUpdate(LearnedConfig(hidden=16), 4, 5, 2)
+@pytest.mark.parametrize("cls", [LearnedUpdate, ResidualLearnedUpdate])
+def test_nonfinite_costs_give_finite_updates(cls):
+    rule = cls(LearnedConfig(hidden=16), 4, 5, 2)
     mean, cov, costs = problem()
     costs[0, 1] = float("nan")
     costs[1, :] = float("inf")

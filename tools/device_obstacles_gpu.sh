@@ -9,7 +9,8 @@
 #      unpacks warp (../shared/device/carry-warp.sh's parts, re-split at 60 MB so that
 #      this call also carries the mujoco wheels in .whlmj), installs the wheels, runs the
 #      CUDA DAgger test, then for each M:K of the plan trains M with K DAgger iterations
-#      (the first one also runs the shared bootstrap; K shrinks to what the budget, in
+#      (the first one also runs the shared bootstrap; K, the count of all of M's iterations
+#      when M resumes, shrinks to what the budget, in
 #      seconds from the call's start, leaves; an M cut short is closed at its last
 #      finished iteration by a no-op resume with train.iterations=K), evaluates tuned
 #      MPPI and the learners of this call at their M on the 30 test episodes, and packs
@@ -67,8 +68,13 @@ train_one() {  # M K RESERVE: train M with up to K iterations, keeping RESERVE s
   local m=$1 k=$2 reserve=$3 need=25 resume=()
   [ -f "$run/bootstrap/state.pt" ] || need=$((need + 100))
   [ -d "$run" ] && resume=(--resume)
-  local fit=$((($(left) - reserve - need) / per_iteration))
-  [ "$fit" -lt "$k" ] && k=$fit
+  local fit=$((($(left) - reserve - need) / per_iteration)) done=0
+  # K counts all of M's iterations: a resumed M adds what the budget fits to those done.
+  if [ -f "$run/M$m/checkpoint.pt" ]; then
+    done=$(python3 -c "import torch; print(torch.load('$run/M$m/checkpoint.pt', weights_only=False, map_location='cpu')['iteration'])") || done=0
+  fi
+  [ $((done + fit)) -lt "$k" ] && k=$((done + fit))
+  if [ "$k" -le "$done" ] && [ "$done" -gt 0 ]; then say "M=$m: no time for iterations after $done"; return; fi
   if [ "$k" -lt 1 ]; then say "M=$m skipped: too little time"; return; fi
   say "train M=$m, $k iterations ${resume[*]}"
   timeout -s INT $(($(left) - reserve)) python3 -m l2o --threads 8 train "$config" "${resume[@]}" \

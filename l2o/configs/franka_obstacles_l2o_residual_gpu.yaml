@@ -12,6 +12,13 @@
 # to hedge toward the shifted mean and fails in closed loop (cost input 16.67 / 26.67 %,
 # weights input 33.33 / 33.33 %). Starting from MPPI keeps its committed step.
 #
+# OUTCOME (2026-12-13, measured; README "Beyond the paper: a learned correction of MPPI's
+# step"): trained on an H100 in 17 minutes (bootstrap 91 s, 2-4 DAgger iterations per M);
+# 30 test episodes at 512 / 256 / 128 / 64 / 32 / 16 samples, on the 2-core CPU: 76.67 /
+# 76.67 / 76.67 / 66.67 / 60.00 / 40.00 % (tuned MPPI 73.33 / 76.67 / 70.00 / 63.33 /
+# 70.00 / 30.00); on the H100: 73.33 / 76.67 / 83.33 / 56.67 / 66.67 / 43.33 % (MPPI
+# there 73.33 / 76.67 / 70.00 / 66.67 / 70.00 / 26.67). At 512 it is MPPI (the expert).
+#
 # Run on the device machine: CONFIG=franka_obstacles_l2o_residual_gpu bash
 # tools/device_obstacles_gpu.sh start BUDGET M:K,... (the tool's header has the calls).
 include: franka_obstacles_l2o_gpu.yaml
