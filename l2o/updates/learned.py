@@ -455,12 +455,16 @@ class LearnedUpdate(UpdateRule):
     def _update(self, mean, cov, costs, samples, state):
         k = self.net.spec.sequence_inputs
         dtype = self.net.mean_loc.dtype
+        has_prior = self.net.spec.prior != "none"
         if mean.dtype != dtype:  # e.g. a float64 controller around a float32 network
-            mean_in, cov_in = mean.to(dtype), cov.to(dtype)
-            costs, samples = costs.to(dtype), samples.to(dtype)
+            mean_in, cov_in, costs = mean.to(dtype), cov.to(dtype), costs.to(dtype)
+            # Only what the network reads: all candidates for the prior, else the last k.
+            samples = (
+                samples.to(dtype) if has_prior else samples[:, samples.shape[1] - k :].to(dtype)
+            )
         else:
             mean_in, cov_in = mean, cov
-        prior = self.net.prior_mean(costs, samples) if self.net.spec.prior != "none" else None
+        prior = self.net.prior_mean(costs, samples) if has_prior else None
         new_mean, new_cov = self.net(
             mean_in, cov_in, costs, samples[:, -k:] if k else None, prior=prior
         )
