@@ -64,15 +64,16 @@ setup() {
 # ~30; packing ~20.
 per_iteration=33
 trained=()
+iterations_done() {  # M: the last finished DAgger iteration of M (fails without a checkpoint)
+  python3 -c "import torch; print(torch.load('$run/M$1/checkpoint.pt', weights_only=False, map_location='cpu')['iteration'])"
+}
 train_one() {  # M K RESERVE: train M with up to K iterations, keeping RESERVE seconds
   local m=$1 k=$2 reserve=$3 need=25 resume=()
   [ -f "$run/bootstrap/state.pt" ] || need=$((need + 100))
   [ -d "$run" ] && resume=(--resume)
   local fit=$((($(left) - reserve - need) / per_iteration)) done=0
   # K counts all of M's iterations: a resumed M adds what the budget fits to those done.
-  if [ -f "$run/M$m/checkpoint.pt" ]; then
-    done=$(python3 -c "import torch; print(torch.load('$run/M$m/checkpoint.pt', weights_only=False, map_location='cpu')['iteration'])") || done=0
-  fi
+  [ -f "$run/M$m/checkpoint.pt" ] && { done=$(iterations_done "$m") || done=0; }
   [ $((done + fit)) -lt "$k" ] && k=$((done + fit))
   if [ "$k" -le "$done" ] && [ "$done" -gt 0 ]; then say "M=$m: no time for iterations after $done"; return; fi
   if [ "$k" -lt 1 ]; then say "M=$m skipped: too little time"; return; fi
@@ -81,8 +82,7 @@ train_one() {  # M K RESERVE: train M with up to K iterations, keeping RESERVE s
     "train.learner_samples=[$m]" "train.iterations=$k" 2>&1 | grep -v "$filter" | tee -a "$log"
   if [ ! -f "$run/M$m/final.pt" ]; then
     [ -f "$run/M$m/checkpoint.pt" ] || { say "M=$m: no finished iteration"; return; }
-    local done
-    done=$(python3 -c "import torch; print(torch.load('$run/M$m/checkpoint.pt', weights_only=False, map_location='cpu')['iteration'])") || return
+    done=$(iterations_done "$m") || return
     say "closing M=$m after iteration $done"
     l2o train "$config" --resume "train.learner_samples=[$m]" "train.iterations=$done" | tee -a "$log"
   fi

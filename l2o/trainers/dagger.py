@@ -530,19 +530,22 @@ class DAggerTrainer(Trainer):
         return train, val, len(train), len(val)
 
     # -- training ------------------------------------------------------------------------
+    def _candidates(self, data: TensorDictBase, cols: torch.Tensor) -> torch.Tensor:
+        """The learner's M' candidates of a block of rows, (R, M', H, A): its M samples
+        rebuilt from the fixed set exactly as the controller draws them (they are not
+        stored), then the stored extra candidates."""
+        mean, cov = data.get("shifted_mean"), data.get("shifted_cov")
+        samples = self.expert.sample_controls(mean, cov)[:, : len(cols) - self.extras]
+        return torch.cat([samples, data.get("extra_controls")], dim=1)
+
     def _batches(self, data: TensorDictBase, cols: torch.Tensor, k: int = 0):
         """(mean, cov, learner costs, last-k candidate sequences or None, expert mean,
         expert cov) of a block of rows."""
         mean, cov = data.get("shifted_mean"), data.get("shifted_cov")
         seqs = None
         if k:
-            extra = data.get("extra_controls")
-            if k > self.extras:
-                # Earlier candidates are samples: rebuild them from the fixed set, exactly
-                # as the controller draws them (they are not stored).
-                m = len(cols) - self.extras
-                samples = self.expert.sample_controls(mean, cov)[:, :m]
-                extra = torch.cat([samples, extra], dim=1)
+            # Beyond the stored extra candidates, the samples must be rebuilt.
+            extra = data.get("extra_controls") if k <= self.extras else self._candidates(data, cols)
             seqs = extra[:, extra.shape[1] - k :]
         return (
             mean,
@@ -557,19 +560,15 @@ class DAggerTrainer(Trainer):
     def _prior(self, data: TensorDictBase, cols: torch.Tensor, net) -> torch.Tensor | None:
         """The network's MPPI prior (R, H, A) on a block of rows, or None without one.
 
-        Its M candidates are rebuilt from the fixed sample set as the controller drew
-        them (samples are not stored), 256 rows at a time: all of them at once would
-        take R * M * H * A floats.
+        The candidates are rebuilt 256 rows at a time: all of them at once would take
+        R * M * H * A floats.
         """
         if net.spec.prior == "none":
             return None
-        m = len(cols) - self.extras
-        out = []
-        for rows in data.split(256):
-            mean, cov = rows.get("shifted_mean"), rows.get("shifted_cov")
-            samples = self.expert.sample_controls(mean, cov)[:, :m]
-            candidates = torch.cat([samples, rows.get("extra_controls")], dim=1)
-            out.append(net.prior_mean(rows.get("costs")[:, cols], candidates))
+        out = [
+            net.prior_mean(rows.get("costs")[:, cols], self._candidates(rows, cols))
+            for rows in data.split(256)
+        ]
         return torch.cat(out)
 
     @torch.no_grad()
