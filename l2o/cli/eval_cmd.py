@@ -69,4 +69,5 @@ def run(args) -> int:
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     if len({r["method"] for r in results["rows"]}) > 1:
         print(f"Table 2 (trajectory statistics): l2o report table2 {out}")
+        print(f"Paired comparison (Wilson CIs, McNemar p): l2o report compare {out}")
     return 0

@@ -1,10 +1,13 @@
-"""``l2o report {table,table2} RESULTS...``: tables from ``l2o eval`` JSONs (or their folders).
+"""``l2o report {table,table2,compare} RESULTS...``: tables from ``l2o eval`` JSONs (or folders).
 
 * ``table``: success rate and time per step per sample count (the paper's Table 1), and
   with ``--plot`` success against the sample count.
 * ``table2``: trajectory length (all runs) and average jerk (successful runs) of a learned
   method relative to MPPI at the same sample count (the paper's Table 2,
   :mod:`l2o.eval.table2`).
+* ``compare``: the learned method against the baseline on the same episodes, per sample
+  count: Wilson intervals, discordant episodes and the exact McNemar p-value
+  (:mod:`l2o.eval.significance`).
 """
 
 from __future__ import annotations
@@ -41,6 +44,19 @@ def add_parser(sub) -> None:
         "--out", help="Markdown output (default: table2_<learned>_vs_<baseline>.md beside it)"
     )
     t2.set_defaults(func=run_table2)
+    cmp = kinds.add_parser(
+        "compare", help="paired comparison per sample count: Wilson CIs and McNemar p"
+    )
+    _add_results(cmp)
+    cmp.add_argument("--learned", default="l2o", help="the learned method (default l2o)")
+    cmp.add_argument("--baseline", default="mppi", help="the baseline method (default mppi)")
+    cmp.add_argument(
+        "--confidence", type=float, default=0.95, help="level of the intervals (default 0.95)"
+    )
+    cmp.add_argument(
+        "--out", help="Markdown output (default: compare_<learned>_vs_<baseline>.md beside it)"
+    )
+    cmp.set_defaults(func=run_compare)
 
 
 def run_table(args) -> int:
@@ -73,6 +89,28 @@ def run_table2(args) -> int:
         Path(args.out)
         if args.out
         else (Path(results["source"]).parent / f"table2_{args.learned}_vs_{args.baseline}.md")
+    )
+    out.write_text(text)
+    print(text, end="")
+    print(f"wrote {out}")
+    return 0
+
+
+def run_compare(args) -> int:
+    from l2o.config import ConfigError
+    from l2o.eval.significance import compare_markdown
+    from l2o.eval.table2 import merge_results
+
+    if not 0 < args.confidence < 1:
+        raise ConfigError(f"--confidence must be in (0, 1), got {args.confidence}")
+    results = merge_results(args.results)
+    text = compare_markdown(
+        results, args.learned, args.baseline, args.command_line, args.confidence
+    )
+    out = (
+        Path(args.out)
+        if args.out
+        else (Path(results["source"]).parent / f"compare_{args.learned}_vs_{args.baseline}.md")
     )
     out.write_text(text)
     print(text, end="")

@@ -50,8 +50,19 @@ def provenance(results: dict[str, Any]) -> str:
     )
 
 
+def _interval(row: dict[str, Any]) -> tuple[float, float]:
+    """A row's Wilson 95 % interval in percent."""
+    from l2o.eval.significance import wilson_interval
+
+    # Results written before the count was stored carry only the rate.
+    successes = row.get("successes", round(row["success_rate"] * row["episodes"]))
+    low, high = wilson_interval(int(successes), int(row["episodes"]))
+    return 100 * low, 100 * high
+
+
 def plot(results: dict[str, Any], path: str | Path, x: str = "num_samples") -> Path:
-    """Success rate against ``x`` ("num_samples" or "step_time_ms"), one curve per method."""
+    """Success rate against ``x`` ("num_samples" or "step_time_ms"), one curve per method,
+    with each point's Wilson 95 % interval as an error bar."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -59,11 +70,23 @@ def plot(results: dict[str, Any], path: str | Path, x: str = "num_samples") -> P
 
     methods, samples, cell = _pivot(results)
     fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)
-    for m in methods:
+    for i, m in enumerate(methods):
+        # Methods side by side at each N (a small shift on the log axis) so that their
+        # error bars do not hide each other.
+        dodge = 2 ** (0.05 * (i - (len(methods) - 1) / 2)) if x == "num_samples" else 1.0
         pts = sorted(
-            (cell[m, n][x], 100 * cell[m, n]["success_rate"]) for n in samples if (m, n) in cell
+            (cell[m, n][x], 100 * cell[m, n]["success_rate"], _interval(cell[m, n]))
+            for n in samples
+            if (m, n) in cell
         )
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=m)
+        ax.errorbar(
+            [p[0] * dodge for p in pts],
+            [p[1] for p in pts],
+            yerr=[[p[1] - p[2][0] for p in pts], [p[2][1] - p[1] for p in pts]],
+            marker="o",
+            capsize=3,
+            label=m,
+        )
         if x == "step_time_ms":
             for n in samples:
                 if (m, n) in cell:
@@ -78,7 +101,9 @@ def plot(results: dict[str, Any], path: str | Path, x: str = "num_samples") -> P
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(-3, 103)
     ax.set_title(
-        f"{results['task_version']} ({results['split']}, {results['rows'][0]['episodes']} episodes)"
+        f"{results['task_version']} ({results['split']}, {results['rows'][0]['episodes']} "
+        "episodes, Wilson 95 % CI)",
+        fontsize=9,
     )
     ax.grid(alpha=0.3)
     ax.legend()
