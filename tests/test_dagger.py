@@ -184,6 +184,66 @@ def test_residual_learner_starts_at_mppi_over_its_own_candidates(tmp_path):
     assert load_checkpoint(final)["plugin"] == "learned_residual"
 
 
+#: A loose success check (upright-ish with |x_dot| < 4 at the last step): the tiny 20-step
+#: task then succeeds sometimes, so DAgger iterations score differently in closed loop.
+LOOSE_TASK = {
+    **TINY["task"],
+    "hold_steps": 1,
+    "angle_tolerance": 3.2,
+    "angular_velocity_tolerance": 100.0,
+    "velocity_tolerance": 4.0,
+}
+
+
+def _select_trainer(run_dir, iterations=3):
+    train = {**TINY["train"], "iterations": iterations, "select": "success", "select_episodes": 8}
+    config = experiment_config({**TINY, "task": LOOSE_TASK, "train": train})
+    spec = {k: v for k, v in config.train.items() if k != "name"}
+    return DAggerTrainer(DAggerTrainer.make_config(spec, prefix="train"), config, run_dir)
+
+
+def test_select_success_keeps_the_closed_loop_best_iteration(tmp_path):
+    """``select: success`` keeps the iteration that solves the most validation episodes;
+    l2o eval's own pipeline (learned.yaml, the validation seed) scores final.pt at that
+    iteration's recorded rate and the last iteration's network at its own."""
+    from l2o.eval.rollout import run_episodes
+
+    trainer = _select_trainer(tmp_path)
+    final = trainer.fit()
+    saved = torch.load(final, weights_only=False)
+    rates = [h["val_success"] for h in saved["history"]]
+    assert len(set(rates)) > 1, f"the iterations all scored {rates[0]}: the test has no power"
+    best = max(rates)
+    chosen = max(k for k, r in enumerate(rates) if r == best)  # ties: the later one
+    assert saved["selected_iteration"] == chosen
+
+    def validation_rate(checkpoint):
+        raw = method_config(trainer.experiment, {"tuned": str(tmp_path / "learned.yaml")}, 2, None)
+        raw["update"]["checkpoint"] = str(checkpoint)
+        ctrl = build_controller(experiment_config(raw))
+        episode, _ = run_episodes(ctrl, trainer.task, 8, trainer.task.seeds.validation)
+        return float(trainer.task.success(episode).float().mean())
+
+    assert validation_rate(final) == pytest.approx(best)
+    last = tmp_path / "last.pt"
+    torch.save(torch.load(tmp_path / "M2" / "checkpoint.pt", weights_only=False), last)
+    assert validation_rate(last) == pytest.approx(rates[-1])
+    kept = [p.name for p in (tmp_path / "M2").glob("selected_it*.pt")]
+    assert kept == [f"selected_it{chosen}.pt"]
+
+
+def test_select_success_survives_a_resume(tmp_path):
+    """Trained 1 iteration, then resumed to 3: the same selection and network as 3 at once."""
+    straight = _select_trainer(tmp_path / "a").fit()
+    _select_trainer(tmp_path / "b", iterations=1).fit()
+    grown = _select_trainer(tmp_path / "b").fit(resume=True)
+    a, b = (torch.load(p, weights_only=False) for p in (straight, grown))
+    assert a["selected_iteration"] == b["selected_iteration"]
+    assert [h["val_success"] for h in a["history"]] == [h["val_success"] for h in b["history"]]
+    for key, value in a["model"].items():
+        torch.testing.assert_close(value, b["model"][key])
+
+
 def test_bc_uses_expert_data_only(tmp_path):
     trainer = tiny_trainer(tmp_path, cls=BCTrainer)
     final = trainer.fit()

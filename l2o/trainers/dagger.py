@@ -152,9 +152,21 @@ class DAggerConfig(ImitationConfig):
     rollout_success: bool = True
     """Judge each iteration's rollouts with the task's success check and log the rate
     (Franka Obstacles' FCL path check costs ~0.1 s per episode; off: logged as "-")."""
+    select: Literal["last", "success"] = "last"
+    """Which iteration's network ``final.pt`` keeps. "last": the last iteration's (each
+    iteration keeps its validation-loss-best network; the paper). "success": the one that
+    solves the most of ``select_episodes`` episodes of the task's validation seed in closed
+    loop, acting alone at M samples as at test time (ties: the later iteration). Table 1
+    measures closed-loop success, and the imitation loss ranks networks poorly by it: on
+    Franka Obstacles iterations 2 and 3 of one 32-sample run (validation losses 0.0889 and
+    0.0885) scored 44.0 and 52.0 % on 150 test episodes (README, session 8)."""
+    select_episodes: int = 30
+    """Validation episodes run (as one batch) per iteration when ``select`` is "success"."""
 
     def __post_init__(self):
         super().__post_init__()
+        if self.select_episodes < 1:
+            raise ConfigError(f"select_episodes must be >= 1, got {self.select_episodes}")
         if self.iterations < 0:
             raise ConfigError(f"iterations must be >= 0, got {self.iterations}")
         if self.rollouts < 1:
@@ -279,6 +291,7 @@ class DAggerTrainer(Trainer):
         if torch.device(experiment.device).type != "cpu":
             self.expert.to(experiment.device)
         self.device = torch.device(experiment.device)
+        self._closed_loop: dict[int, MPCController] = {}  # select="success" controllers
 
     # -- sizes ----------------------------------------------------------------------------
     @property
@@ -572,6 +585,26 @@ class DAggerTrainer(Trainer):
         return torch.cat(out)
 
     @torch.no_grad()
+    @torch.no_grad()
+    def closed_loop_success(self, learner: LearnedUpdate, m: int) -> float:
+        """Success rate of ``learner`` acting alone at M = ``m`` samples (the expert's
+        controller and sampler, as ``learned.yaml`` runs it) on ``select_episodes``
+        episodes of the task's validation seed; dropout off."""
+        from l2o.eval.rollout import run_episodes
+
+        learner.net.eval()
+        ctrl = self._closed_loop.get(m)
+        if ctrl is None:  # one controller per M: it holds the learner, trained in place
+            ctrl = build_controller(
+                self.expert_config, task=self.task, update=learner, num_samples=m
+            )
+            self._closed_loop[m] = ctrl
+        episode, _ = run_episodes(
+            ctrl, self.task, self.config.select_episodes, self.task.seeds.validation, self.device
+        )
+        return float(self.task.success(episode).float().mean())
+
+    @torch.no_grad()
     def validation_loss(self, learner: LearnedUpdate, val: TensorDictBase, cols) -> float:
         """Mean imitation loss of the learner on the validation rows (dropout off)."""
         net = learner.net
@@ -680,6 +713,8 @@ class DAggerTrainer(Trainer):
         )
         val = buffer_rows(boot_val, boot_val_rows)
         start_iteration, rows, history = 0, 0, []
+        select = getattr(cfg, "select", "last")
+        selected = None  # select="success": {"iteration", "success"} of the best so far
         if resume and ckpt_path.is_file():
             state = torch.load(ckpt_path, weights_only=False, map_location="cpu")
             learner.net.load_state_dict(state["model"])
@@ -687,6 +722,7 @@ class DAggerTrainer(Trainer):
             torch.set_rng_state(state["rng"]["torch"])
             start_iteration = state["iteration"] + 1
             rows, history = state["rows"], state["history"]
+            selected = state.get("selected")
             buffer = restore_buffer(out / "data", capacity, rows)
             logger.info(
                 "M=%d: resuming after iteration %d (%d DAgger rows)", m, state["iteration"], rows
@@ -694,6 +730,8 @@ class DAggerTrainer(Trainer):
         else:
             if (out / "data").exists():
                 shutil.rmtree(out / "data")
+            for stale in out.glob("selected_it*.pt"):  # a selection of an earlier run
+                stale.unlink()
             out.mkdir(parents=True, exist_ok=True)
             buffer = make_buffer(out / "data", capacity)
             boot_rows = buffer_rows(boot_train, boot_train_rows)
@@ -758,10 +796,23 @@ class DAggerTrainer(Trainer):
                 new_rows=collected,
                 seconds_total=time.perf_counter() - it_start,
             )
+            replaced = None
+            if select == "success":
+                record["val_success"] = self.closed_loop_success(learner, m)
+                if selected is None or record["val_success"] >= selected["success"]:
+                    replaced = selected
+                    selected = {"iteration": k, "success": record["val_success"]}
+                    # One file per selected iteration: the checkpoint below names it, so an
+                    # interruption in between leaves the previous selection intact.
+                    atomic_save(
+                        checkpoint_payload(learner.net, learner.plugin, {"iteration": k}),
+                        out / f"selected_it{k}.pt",
+                    )
+                record["seconds_total"] = time.perf_counter() - it_start
             history.append(record)
             logger.info(
                 "M=%d iteration %d: beta %.3f, rollout success %s, %d rows, val %.4g -> "
-                "best %.4g (%.0f s)",
+                "best %.4g%s (%.0f s)",
                 m,
                 k,
                 record["beta"],
@@ -769,6 +820,9 @@ class DAggerTrainer(Trainer):
                 record["rows"],
                 record["start_val"],
                 record["best_val"],
+                ""
+                if "val_success" not in record
+                else f", closed-loop validation success {100 * record['val_success']:.1f}%",
                 record["seconds_total"],
             )
             commit_buffer(buffer, out / "data")
@@ -784,9 +838,27 @@ class DAggerTrainer(Trainer):
                         "history": history,
                         "trainer": self.label,
                         "config": to_dict(cfg),
+                        "selected": selected,
                     },
                 ),
                 ckpt_path,
+            )
+            if select == "success" and replaced is not None and replaced != selected:
+                (out / f"selected_it{replaced['iteration']}.pt").unlink(missing_ok=True)
+        extra = {}
+        if select == "success" and selected is not None:
+            chosen = torch.load(
+                out / f"selected_it{selected['iteration']}.pt",
+                weights_only=False,
+                map_location="cpu",
+            )
+            learner.net.load_state_dict(chosen["model"])
+            extra = {"selected_iteration": selected["iteration"]}
+            logger.info(
+                "M=%d: keeping iteration %d (closed-loop validation success %.1f%%)",
+                m,
+                selected["iteration"],
+                100 * selected["success"],
             )
         final = atomic_save(
             checkpoint_payload(
@@ -797,6 +869,7 @@ class DAggerTrainer(Trainer):
                     "history": history,
                     "expert_samples": self.n,
                     "learner_samples": m,
+                    **extra,
                 },
             ),
             out / "final.pt",
