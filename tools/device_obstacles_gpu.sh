@@ -23,11 +23,15 @@
 #      learned.yaml keeps every finished M).
 #   Without a plan: 16:12 (the config's schedule), packing M = 16.
 #   4) bash tools/device_obstacles_gpu.sh gen 300 16,32,64 128   evaluates MPPI and the
-#      learners on the held-out three-sphere set;  ... pack 256  only packs.
+#      learners on the held-out three-sphere set;  ... episodes 300 32,64 150 [PACK_M]  on
+#      test episodes 0..149 (a tighter estimate than the table's 30: its first 30 are those);
+#      ... pack 256  only packs.
 #   (or `probe BUDGET`: the set-up, then one bootstrap chunk and one iteration of 128
 #    rollouts, for timings)
 #   CONFIG=name (default franka_obstacles_l2o_gpu) trains and evaluates another config
-#   (e.g. franka_obstacles_l2o_residual_gpu) in runs/train_<name>, evals in runs/eval_<name>_*.
+#   (e.g. franka_obstacles_l2o_residual_gpu) in runs/train_<name>, evals in runs/eval_<name>_*;
+#   TRAIN_ARGS="key=value ..." adds overrides to every training command (e.g.
+#   "train.select=success": keep the iteration with the best closed-loop validation success).
 set -uo pipefail
 export PYTHONUNBUFFERED=1 MUJOCO_GL=egl
 OUT=${OUT:-runs/device}
@@ -36,6 +40,7 @@ budget=${2:-570}
 begin=$(date +%s)
 left() { echo $((budget - ($(date +%s) - begin))); }
 config=${CONFIG:-franka_obstacles_l2o_gpu}
+read -ra train_args <<< "${TRAIN_ARGS:-}"  # more overrides for every training command
 run=runs/train_$config
 evals=runs/eval_$config
 log=runs/device_obstacles_log.txt
@@ -79,12 +84,12 @@ train_one() {  # M K RESERVE: train M with up to K iterations, keeping RESERVE s
   if [ "$k" -lt 1 ]; then say "M=$m skipped: too little time"; return; fi
   say "train M=$m, $k iterations ${resume[*]}"
   timeout -s INT $(($(left) - reserve)) python3 -m l2o --threads 8 train "$config" "${resume[@]}" \
-    "train.learner_samples=[$m]" "train.iterations=$k" 2>&1 | grep -v "$filter" | tee -a "$log"
+    "train.learner_samples=[$m]" "train.iterations=$k" "${train_args[@]}" 2>&1 | grep -v "$filter" | tee -a "$log"
   if [ ! -f "$run/M$m/final.pt" ]; then
     [ -f "$run/M$m/checkpoint.pt" ] || { say "M=$m: no finished iteration"; return; }
     done=$(iterations_done "$m") || return
     say "closing M=$m after iteration $done"
-    l2o train "$config" --resume "train.learner_samples=[$m]" "train.iterations=$done" | tee -a "$log"
+    l2o train "$config" --resume "train.learner_samples=[$m]" "train.iterations=$done" "${train_args[@]}" | tee -a "$log"
   fi
   [ -f "$run/M$m/final.pt" ] && trained+=("$m")
 }
@@ -98,13 +103,15 @@ train_plan() {  # PLAN = M:K,M:K,...  (each M keeps 30 s of eval per later M in 
   done
 }
 
-evaluate() {  # SPLIT M,M,...: tuned MPPI and the learners at those M, 30 episodes
-  local split=$1 ms=$2
+evaluate() {  # SPLIT M,M,... [EPISODES]: tuned MPPI and the learners at those M (30 episodes)
+  local split=$1 ms=$2 episodes=${3:-30} out
   [ -n "$ms" ] || return
-  say "eval $split at M = $ms"
+  out="${evals}_${split}_${ms//,/_}"
+  [ "$episodes" = 30 ] || out="${out}_e$episodes"  # episodes 0..E-1: the first 30 are the table's
+  say "eval $split at M = $ms, $episodes episodes"
   timeout $(($(left) - 30)) python3 -m l2o --threads 8 eval "$config" --methods mppi,l2o \
-    --samples "$ms" "eval.methods.l2o.samples=[$ms]" "eval.split=$split" \
-    --out "${evals}_${split}_${ms//,/_}" --no-progress 2>&1 | grep -v "$filter" | tail -12 | tee -a "$log"
+    --samples "$ms" "eval.methods.l2o.samples=[$ms]" "eval.split=$split" "eval.episodes=$episodes" \
+    --out "$out" --no-progress 2>&1 | grep -v "$filter" | tail -12 | tee -a "$log"
 }
 
 pack() {  # [M]: results, and M's learner in float16
@@ -133,7 +140,8 @@ case $phase in
   start) setup; train_plan "${3:-16:12}"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-16}" ;;
   more) train_plan "${3:-16:12}"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-16}" ;;
   gen) evaluate generalization "$3"; pack "${4:-}" ;;
+  episodes) evaluate test "$3" "$4"; pack "${5:-}" ;;
   pack) pack "$3" ;;
   probe) setup; probe ;;
-  *) echo "usage: $0 start|more BUDGET M:K,... [PACK_M] | gen BUDGET M,... [PACK_M] | pack M | probe BUDGET" >&2; exit 2 ;;
+  *) echo "usage: $0 start|more BUDGET M:K,... [PACK_M] | gen BUDGET M,... [PACK_M] | episodes BUDGET M,... EPISODES [PACK_M] | pack M | probe BUDGET" >&2; exit 2 ;;
 esac
