@@ -18,6 +18,10 @@
 # 76.67 / 76.67 / 66.67 / 60.00 / 40.00 % (tuned MPPI 73.33 / 76.67 / 70.00 / 63.33 /
 # 70.00 / 30.00); on the H100: 73.33 / 76.67 / 83.33 / 56.67 / 66.67 / 43.33 % (MPPI
 # there 73.33 / 76.67 / 70.00 / 66.67 / 70.00 / 26.67). At 512 it is MPPI (the expert).
+# On 150 test episodes (session 8, H100; README "How much of Table 1 is chance"), 256 /
+# 128 / 64 / 32 / 16: 62.67 / 60.00 / 49.33 / 52.00 / 38.00 % vs MPPI 62.67 / 58.00 /
+# 54.67 / 52.00 / 21.33 (McNemar p 1.0 / 0.61 / 0.096 / 1.0 / 3.5e-4): above MPPI at 16,
+# level at 32-256, below at 64 (the 16 and 256 learners there had 2 and 1 iterations).
 #
 # Run on the device machine: CONFIG=franka_obstacles_l2o_residual_gpu bash
 # tools/device_obstacles_gpu.sh start BUDGET M:K,... (the tool's header has the calls).
