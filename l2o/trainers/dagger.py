@@ -585,7 +585,6 @@ class DAggerTrainer(Trainer):
         return torch.cat(out)
 
     @torch.no_grad()
-    @torch.no_grad()
     def closed_loop_success(self, learner: LearnedUpdate, m: int) -> float:
         """Success rate of ``learner`` acting alone at M = ``m`` samples (the expert's
         controller and sampler, as ``learned.yaml`` runs it) on ``select_episodes``
@@ -854,6 +853,9 @@ class DAggerTrainer(Trainer):
             )
             learner.net.load_state_dict(chosen["model"])
             extra = {"selected_iteration": selected["iteration"]}
+            for stale in out.glob("selected_it*.pt"):  # e.g. of an iteration redone on resume
+                if stale.name != f"selected_it{selected['iteration']}.pt":
+                    stale.unlink()
             logger.info(
                 "M=%d: keeping iteration %d (closed-loop validation success %.1f%%)",
                 m,
