@@ -82,7 +82,8 @@ def plot(results: dict[str, Any], path: str | Path, x: str = "num_samples") -> P
         ax.errorbar(
             [p[0] * dodge for p in pts],
             [p[1] for p in pts],
-            yerr=[[p[1] - p[2][0] for p in pts], [p[2][1] - p[1] for p in pts]],
+            # max(0, ...): float rounding at a rate of 0 or 1 must not give a negative bar.
+            yerr=[[max(0.0, p[1] - p[2][0]) for p in pts], [max(0.0, p[2][1] - p[1]) for p in pts]],
             marker="o",
             capsize=3,
             label=m,
