@@ -59,6 +59,17 @@ def add_parser(sub) -> None:
     cmp.set_defaults(func=run_compare)
 
 
+def _write_beside(results: dict, args, stem: str, text: str) -> int:
+    """Print ``text`` and write it to --out, or to <stem>_<learned>_vs_<baseline>.md beside
+    the first results file."""
+    default = Path(results["source"]).parent / f"{stem}_{args.learned}_vs_{args.baseline}.md"
+    out = Path(args.out) if args.out else default
+    out.write_text(text)
+    print(text, end="")
+    print(f"wrote {out}")
+    return 0
+
+
 def run_table(args) -> int:
     from l2o.eval.report import plot, provenance, table
     from l2o.eval.table2 import merge_results
@@ -85,15 +96,7 @@ def run_table2(args) -> int:
     text = table2_markdown(
         results, args.learned, args.baseline, args.command_line, args.length_key, args.jerk_key
     )
-    out = (
-        Path(args.out)
-        if args.out
-        else (Path(results["source"]).parent / f"table2_{args.learned}_vs_{args.baseline}.md")
-    )
-    out.write_text(text)
-    print(text, end="")
-    print(f"wrote {out}")
-    return 0
+    return _write_beside(results, args, "table2", text)
 
 
 def run_compare(args) -> int:
@@ -107,12 +110,4 @@ def run_compare(args) -> int:
     text = compare_markdown(
         results, args.learned, args.baseline, args.command_line, args.confidence
     )
-    out = (
-        Path(args.out)
-        if args.out
-        else (Path(results["source"]).parent / f"compare_{args.learned}_vs_{args.baseline}.md")
-    )
-    out.write_text(text)
-    print(text, end="")
-    print(f"wrote {out}")
-    return 0
+    return _write_beside(results, args, "compare", text)

@@ -64,19 +64,9 @@ def paired_rows(
     ``baseline_ci`` ((low, high) rates), ``learned_only``, ``baseline_only`` and
     ``p_value`` (module docstring).
     """
-    cell = {(r["method"], r["num_samples"]): r for r in results["rows"]}
-    methods = {r["method"] for r in results["rows"]}
-    for name in (learned, baseline):
-        if name not in methods:
-            raise ConfigError(
-                f"method {name!r} is not in the results (has {', '.join(sorted(methods))})"
-            )
-    counts = sorted(
-        {n for (m, n) in cell if m == learned} & {n for (m, n) in cell if m == baseline},
-        reverse=True,
-    )
-    if not counts:
-        raise ConfigError(f"{learned!r} and {baseline!r} share no sample count in the results")
+    from l2o.eval.table2 import shared_counts
+
+    cell, counts = shared_counts(results, learned, baseline)
     out = []
     for n in counts:
         a = [bool(s) for s in cell[learned, n]["success_per_episode"]]

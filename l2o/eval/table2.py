@@ -91,6 +91,27 @@ def _per_episode(row: dict, key: str) -> list[float]:
     return [float(v) for v in per[key]]
 
 
+def shared_counts(
+    results: dict[str, Any], learned: str, baseline: str
+) -> tuple[dict[tuple[str, int], dict], list[int]]:
+    """The rows by (method, N), and the sample counts both methods ran at, most first;
+    ConfigError naming the methods present when one is missing or they share no N."""
+    cell = {(r["method"], r["num_samples"]): r for r in results["rows"]}
+    methods = {r["method"] for r in results["rows"]}
+    for name in (learned, baseline):
+        if name not in methods:
+            raise ConfigError(
+                f"method {name!r} is not in the results (has {', '.join(sorted(methods))})"
+            )
+    counts = sorted(
+        {n for (m, n) in cell if m == learned} & {n for (m, n) in cell if m == baseline},
+        reverse=True,
+    )
+    if not counts:
+        raise ConfigError(f"{learned!r} and {baseline!r} share no sample count in the results")
+    return cell, counts
+
+
 def table2_rows(
     results: dict[str, Any],
     learned: str = "l2o",
@@ -106,19 +127,7 @@ def table2_rows(
     episodes), ``learned_jerk``, ``baseline_jerk`` (means over successful episodes, None
     without one), ``learned_successes``, ``baseline_successes``, ``episodes``.
     """
-    cell = {(r["method"], r["num_samples"]): r for r in results["rows"]}
-    methods = {r["method"] for r in results["rows"]}
-    for name in (learned, baseline):
-        if name not in methods:
-            raise ConfigError(
-                f"method {name!r} is not in the results (has {', '.join(sorted(methods))})"
-            )
-    counts = sorted(
-        {n for (m, n) in cell if m == learned} & {n for (m, n) in cell if m == baseline},
-        reverse=True,
-    )
-    if not counts:
-        raise ConfigError(f"{learned!r} and {baseline!r} share no sample count in the results")
+    cell, counts = shared_counts(results, learned, baseline)
     ref_n = max(n for (m, n) in cell if m == baseline)
     ref = cell[baseline, ref_n]
     ref_ok = [bool(s) for s in ref["success_per_episode"]]
@@ -193,4 +202,4 @@ def table2_markdown(
     return "\n".join(lines) + "\n\n" + "\n\n".join(notes) + "\n"
 
 
-__all__ = ["load_results", "table2_rows", "table2_markdown"]
+__all__ = ["load_results", "shared_counts", "table2_rows", "table2_markdown"]
