@@ -31,7 +31,11 @@
 #   CONFIG=name (default franka_obstacles_l2o_gpu) trains and evaluates another config
 #   (e.g. franka_obstacles_l2o_residual_gpu) in runs/train_<name>, evals in runs/eval_<name>_*;
 #   TRAIN_ARGS="key=value ..." adds overrides to every training command (e.g.
-#   "train.select=success": keep the iteration with the best closed-loop validation success).
+#   "train.select=success": keep the iteration with the best closed-loop validation success;
+#   set PER_ITERATION=SECONDS then, default 33: each iteration also runs the episodes).
+#   EVAL_EPISODES=150 evaluates start's and more's learners on test episodes 0..149.
+#   EVAL_METHODS=name,... evaluates those methods besides mppi,l2o, defined by EVAL_ARGS
+#   (e.g. EVAL_METHODS=mppi_std03 EVAL_ARGS="eval.methods.mppi_std03.controller.noise_std=0.03").
 set -uo pipefail
 export PYTHONUNBUFFERED=1 MUJOCO_GL=egl
 OUT=${OUT:-runs/device}
@@ -67,7 +71,10 @@ setup() {
 # Seconds (measured on the H100, session 5): bootstrap of 512 episodes 89; per M a process
 # start ~15, iteration 0 ~10, each DAgger iteration 24-32; eval of both methods at one M
 # ~30; packing ~20.
-per_iteration=33
+per_iteration=${PER_ITERATION:-33}
+read -ra eval_args <<< "${EVAL_ARGS:-}"
+methods=mppi,l2o${EVAL_METHODS:+,$EVAL_METHODS}
+eval_episodes=${EVAL_EPISODES:-30}  # test episodes after start/more (150: the first 30 are the table's)
 trained=()
 iterations_done() {  # M: the last finished DAgger iteration of M (fails without a checkpoint)
   python3 -c "import torch; print(torch.load('$run/M$1/checkpoint.pt', weights_only=False, map_location='cpu')['iteration'])"
@@ -103,15 +110,15 @@ train_plan() {  # PLAN = M:K,M:K,...  (each M keeps 30 s of eval per later M in 
   done
 }
 
-evaluate() {  # SPLIT M,M,... [EPISODES]: tuned MPPI and the learners at those M (30 episodes)
+evaluate() {  # SPLIT M,M,... [EPISODES]: tuned MPPI, the learners (and EVAL_METHODS) at those M
   local split=$1 ms=$2 episodes=${3:-30} out
   [ -n "$ms" ] || return
   out="${evals}_${split}_${ms//,/_}"
   [ "$episodes" = 30 ] || out="${out}_e$episodes"  # episodes 0..E-1: the first 30 are the table's
   say "eval $split at M = $ms, $episodes episodes"
-  timeout $(($(left) - 30)) python3 -m l2o --threads 8 eval "$config" --methods mppi,l2o \
+  timeout $(($(left) - 30)) python3 -m l2o --threads 8 eval "$config" --methods "$methods" \
     --samples "$ms" "eval.methods.l2o.samples=[$ms]" "eval.split=$split" "eval.episodes=$episodes" \
-    --out "$out" --no-progress 2>&1 | grep -v "$filter" | tail -12 | tee -a "$log"
+    "${eval_args[@]}" --out "$out" --no-progress 2>&1 | grep -v "$filter" | tail -12 | tee -a "$log"
 }
 
 pack() {  # [M]: results, and M's learner in float16
@@ -137,8 +144,8 @@ probe() {  # a short timing run: one bootstrap chunk and one DAgger iteration of
 
 joined() { local IFS=,; echo "$*"; }
 case $phase in
-  start) setup; train_plan "${3:-16:12}"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-16}" ;;
-  more) train_plan "${3:-16:12}"; evaluate test "$(joined "${trained[@]}")"; pack "${4:-16}" ;;
+  start) setup; train_plan "${3:-16:12}"; evaluate test "$(joined "${trained[@]}")" "$eval_episodes"; pack "${4:-16}" ;;
+  more) train_plan "${3:-16:12}"; evaluate test "$(joined "${trained[@]}")" "$eval_episodes"; pack "${4:-16}" ;;
   gen) evaluate generalization "$3"; pack "${4:-}" ;;
   episodes) evaluate test "$3" "$4"; pack "${5:-}" ;;
   pack) pack "$3" ;;
