@@ -22,6 +22,7 @@ from __future__ import annotations
 from typing import Any
 
 from l2o.config import ConfigError
+from l2o.eval.table2 import shared_counts
 
 
 def wilson_interval(successes: int, episodes: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -64,8 +65,6 @@ def paired_rows(
     ``baseline_ci`` ((low, high) rates), ``learned_only``, ``baseline_only`` and
     ``p_value`` (module docstring).
     """
-    from l2o.eval.table2 import shared_counts
-
     cell, counts = shared_counts(results, learned, baseline)
     out = []
     for n in counts:
