@@ -421,3 +421,58 @@ def test_learner_only_rollouts_match_the_learners_own_controller(tmp_path):
     torch.testing.assert_close(
         rows["action"].reshape(3, 20, 1), episode["action"], rtol=1e-5, atol=1e-5
     )
+
+
+def test_select_start_keeps_the_untrained_residual_unless_beaten(tmp_path):
+    """``select_start``: the untrained ``learned_residual`` is M-sample MPPI, so its score is
+    MPPI's closed-loop validation success (run here as a plain MPPI controller). Trained
+    with iteration 0 only, which ties with it, final.pt is the untrained network; resumed
+    to 2 iterations, the strictly better iteration 2 replaces it."""
+    from l2o.eval.rollout import run_episodes
+    from l2o.trainers.dagger import _replaces
+
+    def trainer_for(iterations: int) -> DAggerTrainer:
+        train = {
+            **TINY["train"],
+            "iterations": iterations,
+            "lr": 10.0,  # big steps: the iterations' closed-loop scores spread
+            "learner": {"name": "learned_residual", "hidden": 32, "temperature": 0.3},
+            "select": "success",
+            "select_episodes": 8,
+            "select_start": True,
+        }
+        config = experiment_config({**TINY, "task": LOOSE_TASK, "train": train})
+        spec = {k: v for k, v in config.train.items() if k != "name"}
+        return DAggerTrainer(DAggerTrainer.make_config(spec, prefix="train"), config, tmp_path)
+
+    def validation_rate(trainer: DAggerTrainer, update: dict) -> float:
+        raw = method_config(trainer.experiment, {"tuned": str(tmp_path / "learned.yaml")}, 2, None)
+        raw["update"] = update
+        ctrl = build_controller(experiment_config(raw))
+        episode, _ = run_episodes(ctrl, trainer.task, 8, trainer.task.seeds.validation)
+        return float(trainer.task.success(episode).float().mean())
+
+    trainer = trainer_for(0)
+    saved = torch.load(trainer.fit(), weights_only=False)
+    mppi = validation_rate(trainer, {"name": "mppi", "temperature": 0.3})
+    assert saved["start_val_success"] == mppi
+    assert saved["history"][0]["val_success"] == mppi, "no tie: this stage has no power"
+    assert saved["selected_iteration"] == -1  # a tie keeps the untrained network
+    final = {"name": "learned_residual", "checkpoint": str(tmp_path / "M2" / "final.pt")}
+    assert validation_rate(trainer, final) == mppi
+    assert [p.name for p in (tmp_path / "M2").glob("selected_it*.pt")] == ["selected_it-1.pt"]
+
+    trainer = trainer_for(2)
+    saved = torch.load(trainer.fit(resume=True), weights_only=False)
+    rates = [h["val_success"] for h in saved["history"]]
+    assert saved["start_val_success"] == mppi and max(rates) > mppi, rates
+    best = max(k for k, r in enumerate(rates) if r == max(rates))
+    assert saved["selected_iteration"] == best
+    assert validation_rate(trainer, final) == max(rates)
+    assert [p.name for p in (tmp_path / "M2").glob("selected_it*.pt")] == [f"selected_it{best}.pt"]
+    # Ties go to the later iteration, but never over the untrained network.
+    start, earlier = (
+        {"iteration": -1, "success": 0.5, "start": True},
+        {"iteration": 0, "success": 0.5},
+    )
+    assert not _replaces(0.5, start) and _replaces(0.55, start) and _replaces(0.5, earlier)

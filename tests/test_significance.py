@@ -109,3 +109,27 @@ def test_cli_compare_writes_markdown(tmp_path, capsys):
     assert "| 3 | 1 | 0.625 |" in text and "seed 7" in text
     assert main(["report", "compare", str(tmp_path), "--confidence", "1.5"]) == 2
     assert "--confidence must be in (0, 1), got 1.5" in capsys.readouterr().err
+
+
+def test_one_method_across_two_evals_by_file_position(tmp_path, capsys):
+    """METHOD@K pairs one method's episodes across evals (e.g. CPU and GPU); without the
+    qualifier the merged rows would be one file's, compared with themselves."""
+    t, f = True, False
+    first, second = _results(), _results()
+    # The second eval's mppi at N = 8 solves episodes 0, 1, 2 (the first's: 0, 3):
+    # second only {1, 2}, first only {3}.
+    second["rows"] = [_row("mppi", 8, [t, t, t, f, f, f])]
+    for name, res in (("a", first), ("b", second)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "eval.json").write_text(json.dumps(res))
+    a, b = str(tmp_path / "a"), str(tmp_path / "b")
+    out = tmp_path / "cmp.md"
+    args = ["report", "compare", a, b, "--learned", "mppi@2", "--baseline", "mppi@1"]
+    assert main([*args, "--out", str(out)]) == 0
+    assert "| 8 | 6 | 50.00" in out.read_text() and "| 2 | 1 | 1.000 |" in out.read_text()
+    assert main(["report", "compare", a, b, "--learned", "mppi", "--baseline", "mppi"]) == 2
+    assert "name it by file, e.g. --learned mppi@2 --baseline mppi@1" in capsys.readouterr().err
+    assert main(["report", "compare", a, b, "--learned", "mppi@3"]) == 2
+    assert "METHOD@K with K the position of a results file, 1 to 2" in capsys.readouterr().err
+    assert main(["report", "compare", a, b, "--learned", "l2o@2"]) == 2
+    assert "has no method 'l2o' (has mppi)" in capsys.readouterr().err

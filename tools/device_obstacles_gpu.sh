@@ -36,8 +36,17 @@
 #   EVAL_EPISODES=150 evaluates start's and more's learners on test episodes 0..149.
 #   EVAL_METHODS=name,... evaluates those methods besides mppi,l2o, defined by EVAL_ARGS
 #   (e.g. EVAL_METHODS=mppi_std03 EVAL_ARGS="eval.methods.mppi_std03.controller.noise_std=0.03").
+# Preparing the carried files here (all git-ignored; a fresh checkout has none of them):
+#   bash ../shared/device/carry-warp.sh, then re-split its parts so that .devwarp/p1 is
+#   63,000,000 bytes (cat .devwarp/p*/* > /tmp/warp.tar.xz; split -b 63000000 it into
+#   .devwarp/p1/warp.tar.xz.aa and .devwarp/p2/warp.tar.xz.ab): call 2 then carries ~66 MB;
+#   .whl: pip download --no-deps (Python 3.12, manylinux x86_64, the device README's
+#   flags) tensordict torchrl hoptorch pyvers pytorch_kinematics arm_pytorch_utilities
+#   pytorch-seed trimesh python-fcl at the versions installed here; .whlmj: mujoco
+#   mujoco-core glfw (not pyopengl or mujoco-studio: nothing here renders, and MUJOCO_GL
+#   defaults to "disable" below because EGL's libraries are not on that machine).
 set -uo pipefail
-export PYTHONUNBUFFERED=1 MUJOCO_GL=egl
+export PYTHONUNBUFFERED=1 MUJOCO_GL=${MUJOCO_GL:-disable}  # no rendering here; "egl" needs EGL libraries the machine lacks
 OUT=${OUT:-runs/device}
 phase=$1
 budget=${2:-570}

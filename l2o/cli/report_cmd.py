@@ -8,6 +8,10 @@
 * ``compare``: the learned method against the baseline on the same episodes, per sample
   count: Wilson intervals, discordant episodes and the exact McNemar p-value
   (:mod:`l2o.eval.significance`).
+
+``--learned`` and ``--baseline`` name a method of the merged results, or ``METHOD@K``, the
+rows of METHOD from the K-th results file: ``l2o report compare cpu_eval gpu_eval --learned
+mppi@2 --baseline mppi@1`` pairs one method's episodes across two machines.
 """
 
 from __future__ import annotations
@@ -36,8 +40,16 @@ def add_parser(sub) -> None:
         "table2", help="relative trajectory length (all runs) and jerk (successful runs)"
     )
     _add_results(t2)
-    t2.add_argument("--learned", default="l2o", help="the learned method (default l2o)")
-    t2.add_argument("--baseline", default="mppi", help="the baseline method (default mppi)")
+    t2.add_argument(
+        "--learned",
+        default="l2o",
+        help="the learned method (default l2o) (METHOD@K: its rows from the K-th results file)",
+    )
+    t2.add_argument(
+        "--baseline",
+        default="mppi",
+        help="the baseline method (default mppi) (METHOD@K: its rows from the K-th results file)",
+    )
     t2.add_argument("--length-key", default="path_length", help="per-episode length metric")
     t2.add_argument("--jerk-key", default="jerk", help="per-episode jerk metric")
     t2.add_argument(
@@ -48,8 +60,16 @@ def add_parser(sub) -> None:
         "compare", help="paired comparison per sample count: Wilson CIs and McNemar p"
     )
     _add_results(cmp)
-    cmp.add_argument("--learned", default="l2o", help="the learned method (default l2o)")
-    cmp.add_argument("--baseline", default="mppi", help="the baseline method (default mppi)")
+    cmp.add_argument(
+        "--learned",
+        default="l2o",
+        help="the learned method (default l2o) (METHOD@K: its rows from the K-th results file)",
+    )
+    cmp.add_argument(
+        "--baseline",
+        default="mppi",
+        help="the baseline method (default mppi) (METHOD@K: its rows from the K-th results file)",
+    )
     cmp.add_argument(
         "--confidence", type=float, default=0.95, help="level of the intervals (default 0.95)"
     )
@@ -92,7 +112,7 @@ def run_table(args) -> int:
 def run_table2(args) -> int:
     from l2o.eval.table2 import merge_results, table2_markdown
 
-    results = merge_results(args.results)
+    results = merge_results(args.results, (args.learned, args.baseline))
     text = table2_markdown(
         results, args.learned, args.baseline, args.command_line, args.length_key, args.jerk_key
     )
@@ -106,7 +126,13 @@ def run_compare(args) -> int:
 
     if not 0 < args.confidence < 1:
         raise ConfigError(f"--confidence must be in (0, 1), got {args.confidence}")
-    results = merge_results(args.results)
+    if args.learned == args.baseline:
+        raise ConfigError(
+            f"--learned and --baseline are both {args.learned!r}: to compare one method across "
+            f"evals of the same episodes name it by file, e.g. --learned {args.learned}@2 "
+            f"--baseline {args.learned}@1"
+        )
+    results = merge_results(args.results, (args.learned, args.baseline))
     text = compare_markdown(
         results, args.learned, args.baseline, args.command_line, args.confidence
     )

@@ -17,12 +17,20 @@
 # samples against 52.67 % for std 0.02 at either temperature, and the std-0.03 learner
 # 48.67 %; README, "Where the shortfall at 32 and 64 samples comes from".)
 #
-# STATUS (2026-12-13): not yet trained (session 9's device calls were taken back or got
-# no machine).
+# STATUS (2026-12-14, session 10): trained on an H100 for M = 32 (8 DAgger iterations,
+# kept iteration 8) and 64 (3 iterations, kept iteration 2); on 150 test episodes it does
+# NOT reach tuned MPPI: 50.00 vs 52.00 % at 32 (9 / 12 discordant, p 0.66), 49.33 vs
+# 54.67 % at 64 (10 / 18, p 0.19), same GPU. On the 100 selection episodes every
+# iteration scored below its untrained start, MPPI (44 vs 51 % at 32, 52 vs 60 % at 64;
+# MPPI scored on the CPU):
+# the correction, not the base, is what costs closed-loop success here (README, "Noise
+# std 0.02 for the learner (session 10)"). train.select_start keeps the start then.
 #
-# Run on the device machine (each iteration also runs the 100 selection episodes):
+# Run on the device machine (each iteration also runs the 100 selection episodes), as in
+# session 10 (after the `.devwarp/p1` call; tools/device_obstacles_gpu.sh's header):
 #   CONFIG=franka_obstacles_l2o_residual_std02_gpu PER_ITERATION=45 EVAL_EPISODES=150 \
-#     bash tools/device_obstacles_gpu.sh start 570 32:3,64:3 0
+#     bash tools/device_obstacles_gpu.sh start 540 32:3 0        (then `more 390 32:8 0`
+#     and, with PER_ITERATION=47, `more 285 64:3 0` on the warm machine)
 include: franka_obstacles_l2o_residual_gpu.yaml
 train:
   expert:

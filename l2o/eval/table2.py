@@ -39,13 +39,18 @@ def load_results(path: str | Path) -> dict[str, Any]:
     return results
 
 
-def merge_results(paths: list[str | Path]) -> dict[str, Any]:
+def merge_results(paths: list[str | Path], qualified: tuple[str, ...] = ()) -> dict[str, Any]:
     """Several ``l2o eval`` results of the same episodes as one: rows of every file, a
     later file's row replacing an earlier one's for the same (method, N). The files must
     share task version, split and seed (ConfigError naming the mismatch otherwise); the
-    command, machine and date become each file's, in order."""
+    command, machine and date become each file's, in order.
+
+    ``qualified`` names methods as ``METHOD@K``: the rows of ``METHOD`` from the K-th file
+    (1-based), kept under that name beside the merged ones, so that one method can be
+    compared across evals of the same episodes (e.g. MPPI on the CPU and on a GPU)."""
     loaded = [load_results(p) for p in paths]
-    if len(loaded) == 1:
+    picks = [_qualifier(name, len(loaded)) for name in qualified if "@" in name]
+    if len(loaded) == 1 and not picks:
         return loaded[0]
     first = loaded[0]
     for other in loaded[1:]:
@@ -59,11 +64,32 @@ def merge_results(paths: list[str | Path]) -> dict[str, Any]:
     for res in loaded:
         for row in res["rows"]:
             rows[row["method"], row["num_samples"]] = row
+    for name, method, k in picks:
+        own = [row for row in loaded[k - 1]["rows"] if row["method"] == method]
+        if not own:
+            present = sorted({row["method"] for row in loaded[k - 1]["rows"]})
+            raise ConfigError(
+                f"{name}: {loaded[k - 1]['source']} has no method {method!r} "
+                f"(has {', '.join(present)})"
+            )
+        for row in own:
+            rows[name, row["num_samples"]] = {**row, "method": name}
     merged = dict(first)
     merged["rows"] = list(rows.values())
     for key in ("command", "machine", "date"):
         merged[key] = "; ".join(f"{r.get(key, '?')} ({r['source']})" for r in loaded)
     return merged
+
+
+def _qualifier(name: str, files: int) -> tuple[str, str, int]:
+    """``METHOD@K`` as (name, METHOD, K); ConfigError unless 1 <= K <= files."""
+    method, _, index = name.rpartition("@")
+    if not method or not index.isdigit() or not 1 <= int(index) <= files:
+        raise ConfigError(
+            f"{name!r}: a qualified method is METHOD@K with K the position of a results "
+            f"file, 1 to {files}"
+        )
+    return name, method, int(index)
 
 
 def _mean(values: list[float]) -> float | None:

@@ -162,6 +162,12 @@ class DAggerConfig(ImitationConfig):
     0.0885) scored 44.0 and 52.0 % on 150 test episodes (README, session 8)."""
     select_episodes: int = 30
     """Validation episodes run (as one batch) per iteration when ``select`` is "success"."""
+    select_start: bool = False
+    """With ``select: success``, also score the untrained network (recorded as iteration
+    -1) and keep it unless an iteration solves strictly more episodes. Meant for
+    ``learned_residual``, whose untrained rule is M-sample MPPI: the kept rule is then never
+    worse than that MPPI on the validation episodes (on Franka Obstacles at 32 and 64
+    samples every DAgger iteration scored 7-8 points below it; README, session 10)."""
 
     def __post_init__(self):
         super().__post_init__()
@@ -173,6 +179,17 @@ class DAggerConfig(ImitationConfig):
             raise ConfigError(f"rollouts must be >= 1, got {self.rollouts}")
         if not 0.0 <= self.beta <= 1.0:
             raise ConfigError(f"beta must be in [0, 1], got {self.beta}")
+
+
+def _replaces(success: float, selected: dict[str, Any] | None) -> bool:
+    """Does an iteration that solves ``success`` of the validation episodes replace the
+    selection so far? Ties go to the later iteration, except over the untrained network
+    (``select_start``), which only a strictly better iteration replaces."""
+    if selected is None:
+        return True
+    if selected.get("start"):
+        return success > selected["success"]
+    return success >= selected["success"]
 
 
 def beta_schedule(p: float, iterations: int) -> list[float]:
@@ -584,6 +601,20 @@ class DAggerTrainer(Trainer):
         ]
         return torch.cat(out)
 
+    def _score_start(self, learner: LearnedUpdate, m: int, out: Path) -> dict[str, Any]:
+        """``select_start``: the untrained network's closed-loop validation success, saved
+        as the selection of "iteration -1" (``selected_it-1.pt``) that iterations replace
+        only by solving strictly more episodes."""
+        success = self.closed_loop_success(learner, m)
+        atomic_save(
+            checkpoint_payload(learner.net, learner.plugin, {"iteration": -1}),
+            out / "selected_it-1.pt",
+        )
+        logger.info(
+            "M=%d: untrained network, closed-loop validation success %.1f%%", m, 100 * success
+        )
+        return {"iteration": -1, "success": success, "start": True}
+
     @torch.no_grad()
     def closed_loop_success(self, learner: LearnedUpdate, m: int) -> float:
         """Success rate of ``learner`` acting alone at M = ``m`` samples (the expert's
@@ -714,6 +745,7 @@ class DAggerTrainer(Trainer):
         start_iteration, rows, history = 0, 0, []
         select = getattr(cfg, "select", "last")
         selected = None  # select="success": {"iteration", "success"} of the best so far
+        start_success = None  # select_start: the untrained network's validation success
         if resume and ckpt_path.is_file():
             state = torch.load(ckpt_path, weights_only=False, map_location="cpu")
             learner.net.load_state_dict(state["model"])
@@ -722,6 +754,7 @@ class DAggerTrainer(Trainer):
             start_iteration = state["iteration"] + 1
             rows, history = state["rows"], state["history"]
             selected = state.get("selected")
+            start_success = state.get("start_success")
             buffer = restore_buffer(out / "data", capacity, rows)
             logger.info(
                 "M=%d: resuming after iteration %d (%d DAgger rows)", m, state["iteration"], rows
@@ -738,6 +771,9 @@ class DAggerTrainer(Trainer):
             # Statistics of the training set, fixed from here on (they are the network's
             # input coordinates; moving them would silently change a trained network).
             learner.net.fit_normalizer(mean, cov, costs)
+        if select == "success" and getattr(cfg, "select_start", False) and start_iteration == 0:
+            selected = self._score_start(learner, m, out)
+            start_success = selected["success"]
         betas = beta_schedule(getattr(cfg, "beta", 0.0), len(self.iteration_episodes()))
         episodes = self.iteration_episodes()
         total_iterations = len(episodes) + 1
@@ -798,7 +834,7 @@ class DAggerTrainer(Trainer):
             replaced = None
             if select == "success":
                 record["val_success"] = self.closed_loop_success(learner, m)
-                if selected is None or record["val_success"] >= selected["success"]:
+                if _replaces(record["val_success"], selected):
                     replaced = selected
                     selected = {"iteration": k, "success": record["val_success"]}
                     # One file per selected iteration: the checkpoint below names it, so an
@@ -838,6 +874,7 @@ class DAggerTrainer(Trainer):
                         "trainer": self.label,
                         "config": to_dict(cfg),
                         "selected": selected,
+                        "start_success": start_success,
                     },
                 ),
                 ckpt_path,
@@ -853,13 +890,17 @@ class DAggerTrainer(Trainer):
             )
             learner.net.load_state_dict(chosen["model"])
             extra = {"selected_iteration": selected["iteration"]}
+            if start_success is not None:
+                extra["start_val_success"] = start_success
             for stale in out.glob("selected_it*.pt"):  # e.g. of an iteration redone on resume
                 if stale.name != f"selected_it{selected['iteration']}.pt":
                     stale.unlink()
             logger.info(
-                "M=%d: keeping iteration %d (closed-loop validation success %.1f%%)",
+                "M=%d: keeping %s (closed-loop validation success %.1f%%)",
                 m,
-                selected["iteration"],
+                "the untrained network"
+                if selected["iteration"] < 0
+                else f"iteration {selected['iteration']}",
                 100 * selected["success"],
             )
         final = atomic_save(
