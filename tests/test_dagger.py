@@ -15,6 +15,7 @@ import torch
 import yaml
 
 from l2o.api import CONFIG_DIR, build_controller, experiment_config
+from l2o.config import ConfigError
 from l2o.eval.evaluate import method_config
 from l2o.trainers.bc import BCTrainer
 from l2o.trainers.dagger import DAggerTrainer, beta_schedule, restore_buffer
@@ -470,6 +471,8 @@ def test_select_start_keeps_the_untrained_residual_unless_beaten(tmp_path):
     assert saved["selected_iteration"] == best
     assert validation_rate(trainer, final) == max(rates)
     assert [p.name for p in (tmp_path / "M2").glob("selected_it*.pt")] == [f"selected_it{best}.pt"]
+    with pytest.raises(ConfigError, match="select is 'last'; set select: success"):
+        DAggerTrainer.make_config({"select_start": True}, prefix="train")
     # Ties go to the later iteration, but never over the untrained network.
     start, earlier = (
         {"iteration": -1, "success": 0.5, "start": True},

@@ -173,6 +173,11 @@ class DAggerConfig(ImitationConfig):
         super().__post_init__()
         if self.select_episodes < 1:
             raise ConfigError(f"select_episodes must be >= 1, got {self.select_episodes}")
+        if self.select_start and self.select != "success":
+            raise ConfigError(
+                f"select_start scores the untrained network for select: success, but select "
+                f"is {self.select!r}; set select: success or drop select_start"
+            )
         if self.iterations < 0:
             raise ConfigError(f"iterations must be >= 0, got {self.iterations}")
         if self.rollouts < 1:
