@@ -475,7 +475,7 @@ def test_select_start_keeps_the_untrained_residual_unless_beaten(tmp_path):
         DAggerTrainer.make_config({"select_start": True}, prefix="train")
     # Ties go to the later iteration, but never over the untrained network.
     start, earlier = (
-        {"iteration": -1, "success": 0.5, "start": True},
+        {"iteration": -1, "success": 0.5},
         {"iteration": 0, "success": 0.5},
     )
     assert not _replaces(0.5, start) and _replaces(0.55, start) and _replaces(0.5, earlier)

@@ -28,6 +28,31 @@ def _add_results(parser) -> None:
     )
 
 
+def _add_methods(parser) -> None:
+    qualified = "; METHOD@K: its rows from the K-th results file"
+    parser.add_argument(
+        "--learned", default="l2o", help=f"the learned method (default l2o{qualified})"
+    )
+    parser.add_argument(
+        "--baseline", default="mppi", help=f"the baseline method (default mppi{qualified})"
+    )
+
+
+def _paired_results(args) -> dict:
+    """The merged results for a learned-vs-baseline table (``METHOD@K`` names resolved);
+    ConfigError when both name the same rows."""
+    from l2o.config import ConfigError
+    from l2o.eval.table2 import merge_results
+
+    if args.learned == args.baseline:
+        raise ConfigError(
+            f"--learned and --baseline are both {args.learned!r}: to compare one method across "
+            f"evals of the same episodes name it by file, e.g. --learned {args.learned}@2 "
+            f"--baseline {args.learned}@1"
+        )
+    return merge_results(args.results, (args.learned, args.baseline))
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser("report", help="tables (Table 1, Table 2) from l2o eval results")
     kinds = p.add_subparsers(dest="report", metavar="TABLE", required=True)
@@ -40,16 +65,7 @@ def add_parser(sub) -> None:
         "table2", help="relative trajectory length (all runs) and jerk (successful runs)"
     )
     _add_results(t2)
-    t2.add_argument(
-        "--learned",
-        default="l2o",
-        help="the learned method (default l2o) (METHOD@K: its rows from the K-th results file)",
-    )
-    t2.add_argument(
-        "--baseline",
-        default="mppi",
-        help="the baseline method (default mppi) (METHOD@K: its rows from the K-th results file)",
-    )
+    _add_methods(t2)
     t2.add_argument("--length-key", default="path_length", help="per-episode length metric")
     t2.add_argument("--jerk-key", default="jerk", help="per-episode jerk metric")
     t2.add_argument(
@@ -60,16 +76,7 @@ def add_parser(sub) -> None:
         "compare", help="paired comparison per sample count: Wilson CIs and McNemar p"
     )
     _add_results(cmp)
-    cmp.add_argument(
-        "--learned",
-        default="l2o",
-        help="the learned method (default l2o) (METHOD@K: its rows from the K-th results file)",
-    )
-    cmp.add_argument(
-        "--baseline",
-        default="mppi",
-        help="the baseline method (default mppi) (METHOD@K: its rows from the K-th results file)",
-    )
+    _add_methods(cmp)
     cmp.add_argument(
         "--confidence", type=float, default=0.95, help="level of the intervals (default 0.95)"
     )
@@ -110,9 +117,9 @@ def run_table(args) -> int:
 
 
 def run_table2(args) -> int:
-    from l2o.eval.table2 import merge_results, table2_markdown
+    from l2o.eval.table2 import table2_markdown
 
-    results = merge_results(args.results, (args.learned, args.baseline))
+    results = _paired_results(args)
     text = table2_markdown(
         results, args.learned, args.baseline, args.command_line, args.length_key, args.jerk_key
     )
@@ -122,17 +129,10 @@ def run_table2(args) -> int:
 def run_compare(args) -> int:
     from l2o.config import ConfigError
     from l2o.eval.significance import compare_markdown
-    from l2o.eval.table2 import merge_results
 
     if not 0 < args.confidence < 1:
         raise ConfigError(f"--confidence must be in (0, 1), got {args.confidence}")
-    if args.learned == args.baseline:
-        raise ConfigError(
-            f"--learned and --baseline are both {args.learned!r}: to compare one method across "
-            f"evals of the same episodes name it by file, e.g. --learned {args.learned}@2 "
-            f"--baseline {args.learned}@1"
-        )
-    results = merge_results(args.results, (args.learned, args.baseline))
+    results = _paired_results(args)
     text = compare_markdown(
         results, args.learned, args.baseline, args.command_line, args.confidence
     )

@@ -22,9 +22,9 @@
 # NOT reach tuned MPPI: 50.00 vs 52.00 % at 32 (9 / 12 discordant, p 0.66), 49.33 vs
 # 54.67 % at 64 (10 / 18, p 0.19), same GPU. On the 100 selection episodes every
 # iteration scored below its untrained start, MPPI (44 vs 51 % at 32, 52 vs 60 % at 64;
-# MPPI scored on the CPU):
-# the correction, not the base, is what costs closed-loop success here (README, "Noise
-# std 0.02 for the learner (session 10)"). train.select_start keeps the start then.
+# MPPI scored on the CPU): the correction, not the base, is what costs closed-loop
+# success here (README, "Noise std 0.02 for the learner (session 10)");
+# train.select_start would keep the start then.
 #
 # Run on the device machine (each iteration also runs the 100 selection episodes), as in
 # session 10 (after the `.devwarp/p1` call; tools/device_obstacles_gpu.sh's header):

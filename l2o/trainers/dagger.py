@@ -192,7 +192,7 @@ def _replaces(success: float, selected: dict[str, Any] | None) -> bool:
     (``select_start``), which only a strictly better iteration replaces."""
     if selected is None:
         return True
-    if selected.get("start"):
+    if selected["iteration"] < 0:
         return success > selected["success"]
     return success >= selected["success"]
 
@@ -618,7 +618,7 @@ class DAggerTrainer(Trainer):
         logger.info(
             "M=%d: untrained network, closed-loop validation success %.1f%%", m, 100 * success
         )
-        return {"iteration": -1, "success": success, "start": True}
+        return {"iteration": -1, "success": success}
 
     @torch.no_grad()
     def closed_loop_success(self, learner: LearnedUpdate, m: int) -> float:
