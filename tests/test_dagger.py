@@ -19,7 +19,12 @@ from l2o.config import ConfigError
 from l2o.eval.evaluate import method_config
 from l2o.trainers.bc import BCTrainer
 from l2o.trainers.dagger import DAggerTrainer, beta_schedule, restore_buffer
-from l2o.updates.learned import LearnedUpdate, ResidualLearnedUpdate, load_checkpoint
+from l2o.updates.learned import (
+    ChoiceLearnedUpdate,
+    LearnedUpdate,
+    ResidualLearnedUpdate,
+    load_checkpoint,
+)
 from l2o.updates.mppi import MPPIConfig, MPPIUpdate
 
 #: A tiny Cartpole problem: 20-step episodes, horizon 8, expert N = 6, learner M = 2.
@@ -183,6 +188,43 @@ def test_residual_learner_starts_at_mppi_over_its_own_candidates(tmp_path):
     assert history[0]["start_val"] == pytest.approx(float(loss), rel=1e-5)
     assert history[-1]["best_val"] <= history[0]["start_val"]
     assert load_checkpoint(final)["plugin"] == "learned_residual"
+
+
+def test_choice_learner_learns_to_pick_the_candidate_nearest_the_expert(tmp_path):
+    """``learned_choice`` trained by DAgger: its validation loss starts at the untrained
+    scores' cross-entropy and falls, and on the training rows it picks the candidate
+    nearest the expert's mean (found here by brute force over the eval-time controller's
+    candidates) more often than the untrained rule, which takes the lowest cost."""
+    learner = {"name": "learned_choice", "hidden": 64, "temperature": 0.3, "cost_norm": "minmax"}
+    trainer = tiny_trainer(tmp_path, iterations=0, epochs=40, lr=1e-2, learner=learner)
+    final = trainer.fit()
+    history = torch.load(final, weights_only=False)["history"]
+    assert history[-1]["best_val"] < history[0]["start_val"]
+    raw = method_config(trainer.experiment, {"tuned": str(tmp_path / "learned.yaml")}, 2, None)
+    ctrl = build_controller(experiment_config(raw))
+    assert isinstance(ctrl.update_rule, ChoiceLearnedUpdate)
+    n_train, _ = trainer.bootstrap_split()
+    rows = restore_buffer(tmp_path / "bootstrap" / "train", n_train * 20, n_train * 20)
+    rows = rows[: n_train * 20]
+    mean, cov = rows["shifted_mean"], rows["shifted_cov"]
+    candidates = torch.cat([ctrl.sample_controls(mean, cov), rows["extra_controls"]], dim=1)
+    costs = rows["costs"][:, trainer.learner_columns(2)]
+    scale = ctrl.update_rule.net.mean_scale.view(8, 1)
+    nearest = torch.stack(
+        [((candidates[:, j] - rows["expert_mean"]) / scale).pow(2).sum((1, 2)) for j in range(4)],
+        dim=1,
+    ).argmin(1)
+
+    def hits(out):  # rows whose new mean is the nearest candidate
+        picked = candidates[torch.arange(len(nearest)), nearest]
+        return int((out.mean == picked).flatten(1).all(1).sum())
+
+    trained = hits(ctrl.update_rule.update(mean, cov, costs, candidates))
+    lowest = hits(
+        MPPIUpdate(MPPIConfig(temperature=1e-9), 4, 8, 1).update(mean, cov, costs, candidates)
+    )
+    assert trained > lowest
+    assert load_checkpoint(final)["plugin"] == "learned_choice"
 
 
 #: A loose success check (upright-ish with |x_dot| < 4 at the last step): the tiny 20-step

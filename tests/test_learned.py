@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -9,6 +11,8 @@ from tensordict import TensorDict
 from l2o.api import build_controller
 from l2o.config import ConfigError
 from l2o.updates.learned import (
+    RELAXED_WTA,
+    ChoiceLearnedUpdate,
     LearnedConfig,
     LearnedUpdate,
     NetSpec,
@@ -242,3 +246,83 @@ def test_residual_starts_as_mppi_and_adds_its_correction():
 def test_residual_has_no_learned_covariance():
     with pytest.raises(ConfigError, match="learn_cov"):
         ResidualLearnedUpdate(LearnedConfig(hidden=8, learn_cov=True), 4, 5, 2)
+
+
+def test_choice_starts_at_the_lowest_cost_candidate_and_never_picks_a_failed_one():
+    """learned_choice before training returns the lowest-cost candidate, the limit of
+    :class:`MPPIUpdate` as its temperature goes to 0 (reference: MPPI at T = 1e-6 on
+    costs ~10 apart), and a +inf (failed) candidate even when its score is raised."""
+    b, m, h, a = 4, 6, 5, 2
+    rule = ChoiceLearnedUpdate(LearnedConfig(hidden=16, temperature=0.01), m, h, a)
+    mppi = MPPIUpdate(MPPIConfig(temperature=1e-6), m, h, a)
+    mean, cov, costs = problem(b, m, h, a, seed=6)
+    costs[1, costs[1].argmin()] = float("inf")
+    samples = torch.randn(b, m, h, a, generator=torch.Generator().manual_seed(7))
+    out = rule.update(mean, cov, costs, samples)
+    torch.testing.assert_close(out.mean, mppi.update(mean, cov, costs, samples).mean)
+    assert torch.equal(out.cov, cov)
+    with torch.no_grad():  # a huge score for the failed candidate of row 1 alone
+        bias = torch.zeros(m)
+        bias[costs[1].isinf().nonzero()[0, 0]] = 1e6
+        rule.net.mlp[-1].bias.copy_(bias)
+    picked = rule.update(mean, cov, costs, samples).mean
+    assert torch.isfinite(costs[1][(samples[1] == picked[1]).flatten(1).all(-1)]).all()
+
+
+def test_choice_targets_are_the_candidates_nearest_the_expert():
+    """The training target is the candidate nearest the expert's mean in the loss's
+    standardised units (per-entry scales), skipping failed candidates; its cross-entropy
+    is log(M) for equal scores."""
+    m, h, a = 5, 3, 2
+    net = ChoiceLearnedUpdate(LearnedConfig(hidden=8), m, h, a).net
+    gen = torch.Generator().manual_seed(8)
+    candidates = torch.randn(3, m, h, a, generator=gen)
+    target = candidates[:, 2] + 0.01 * torch.randn(3, h, a, generator=gen)
+    costs = torch.ones(3, m)
+    assert net.choice_targets(costs, candidates, target).tolist() == [2, 2, 2]
+    costs[1, 2] = float("inf")
+    second = (candidates[1] - target[1]).pow(2).flatten(1).sum(-1)
+    second[2] = float("inf")
+    assert net.choice_targets(costs, candidates, target)[1] == second.argmin()
+    # A scale that shrinks the first entry's differences makes the second entry decide.
+    candidates = torch.zeros(1, 2, 1, 2)
+    candidates[0, 0, 0] = torch.tensor([0.0, 1.0])
+    candidates[0, 1, 0] = torch.tensor([3.0, 0.0])
+    target = torch.tensor([[[3.0, 1.0]]])
+    wide = ChoiceLearnedUpdate(LearnedConfig(hidden=8), 2, 1, 2).net
+    assert wide.choice_targets(torch.ones(1, 2), candidates, target).item() == 1
+    wide.mean_scale.copy_(torch.tensor([100.0, 1.0]))
+    assert wide.choice_targets(torch.ones(1, 2), candidates, target).item() == 0
+    loss = net.choice_loss(torch.zeros(3, m), torch.tensor([0, 1, 4]))
+    torch.testing.assert_close(loss, torch.full((3,), math.log(m)))
+
+
+def test_residual_with_modes_starts_as_mppi_and_trains_winner_takes_all():
+    """learned_residual with K = 2 proposals: untrained it is M-sample MPPI (reference:
+    :class:`MPPIUpdate`); with forced outputs it acts on the best-scored proposal, and its
+    loss is the nearest proposal's squared error + RELAXED_WTA x the other's + the
+    scores' cross-entropy against the nearest (closed forms)."""
+    b, m, h, a = 3, 6, 2, 1
+    rule = ResidualLearnedUpdate(LearnedConfig(hidden=16, temperature=0.5, modes=2), m, h, a)
+    mppi = MPPIUpdate(MPPIConfig(temperature=0.5), m, h, a)
+    mean, cov, costs = problem(b, m, h, a, seed=9)
+    costs = costs / 10.0
+    samples = torch.randn(b, m, h, a, generator=torch.Generator().manual_seed(10))
+    ref = mppi.update(mean, cov, costs, samples).mean
+    torch.testing.assert_close(rule.update(mean, cov, costs, samples).mean, ref)
+    net = rule.net
+    with torch.no_grad():  # corrections (+1, -2) per entry, scores (0, ln 3): acts on #2
+        net.mlp[-1].weight.zero_()
+        net.mlp[-1].bias.copy_(torch.tensor([1.0, 1.0, -2.0, -2.0, 0.0, math.log(3.0)]))
+    torch.testing.assert_close(rule.update(mean, cov, costs, samples).mean, ref - 2.0)
+    target = ref + 0.5  # proposal 1 (ref + 1) is nearer: errors 0.25 and 6.25
+    loss = net.row_loss(mean, cov, costs, None, ref, target, cov)
+    expected = 0.25 + RELAXED_WTA * 6.25 - math.log(1.0 / 4.0)  # softmax(0, ln 3)[0] = 1/4
+    torch.testing.assert_close(loss, torch.full((b,), expected))
+
+
+def test_modes_need_the_residual_rule():
+    with pytest.raises(ConfigError, match="modes"):
+        LearnedUpdate(LearnedConfig(hidden=8, modes=3), 4, 5, 2)
+    with pytest.raises(ConfigError, match="modes must be"):
+        LearnedConfig(modes=0)

@@ -90,8 +90,8 @@ class ImitationConfig:
     The learner inherits the expert's controller and sampler, only with M samples."""
     learner: dict = field(default_factory=lambda: {"name": "learned"})
     """Update-rule spec of the learner: ``learned``, ``learned_plain``,
-    ``learned_weights`` or ``learned_residual`` with its architecture fields (hidden,
-    dropout, learn_cov...)."""
+    ``learned_weights``, ``learned_residual`` or ``learned_choice`` with its architecture
+    fields (hidden, dropout, learn_cov...)."""
     bootstrap_episodes: int = 1024
     """Expert-only episodes collected first (paper: 1024)."""
     val_fraction: float = 0.1
@@ -165,9 +165,10 @@ class DAggerConfig(ImitationConfig):
     select_start: bool = False
     """With ``select: success``, also score the untrained network (recorded as iteration
     -1) and keep it unless an iteration solves strictly more episodes. Meant for
-    ``learned_residual``, whose untrained rule is M-sample MPPI: the kept rule is then never
-    worse than that MPPI on the validation episodes (on Franka Obstacles at 32 and 64
-    samples every DAgger iteration scored 7-8 points below it; README, session 10)."""
+    ``learned_residual`` and ``learned_choice``, whose untrained rules are M-sample MPPI
+    (its lowest-cost candidate): the kept rule is then never worse than that on the
+    validation episodes (on Franka Obstacles at 32 and 64 samples every DAgger iteration
+    of ``learned_residual`` scored 7-8 points below it; README, session 10)."""
 
     def __post_init__(self):
         super().__post_init__()
@@ -593,17 +594,22 @@ class DAggerTrainer(Trainer):
 
     @torch.no_grad()
     def _prior(self, data: TensorDictBase, cols: torch.Tensor, net) -> torch.Tensor | None:
-        """The network's MPPI prior (R, H, A) on a block of rows, or None without one.
+        """Per-row training input of a network with a prior, on a block of rows: MPPI's
+        step (R, H, A) for "mppi", the index of the candidate nearest the expert's mean
+        (R,) for "choice"; None without a prior.
 
         The candidates are rebuilt 256 rows at a time: all of them at once would take
         R * M * H * A floats.
         """
         if net.spec.prior == "none":
             return None
-        out = [
-            net.prior_mean(rows.get("costs")[:, cols], self._candidates(rows, cols))
-            for rows in data.split(256)
-        ]
+        out = []
+        for rows in data.split(256):
+            costs, candidates = rows.get("costs")[:, cols], self._candidates(rows, cols)
+            if net.spec.prior == "choice":
+                out.append(net.choice_targets(costs, candidates, rows.get("expert_mean")))
+            else:
+                out.append(net.prior_mean(costs, candidates))
         return torch.cat(out)
 
     def _score_start(self, learner: LearnedUpdate, m: int, out: Path) -> dict[str, Any]:
@@ -650,8 +656,9 @@ class DAggerTrainer(Trainer):
             mean, cov, costs, seqs, y_mean, y_cov = self._batches(
                 chunk, cols, net.spec.sequence_inputs
             )
-            new_mean, new_cov = net(mean, cov, costs, seqs, self._prior(chunk, cols, net))
-            loss = net.target_loss(new_mean, new_cov, y_mean, y_cov)
+            loss = net.row_loss(
+                mean, cov, costs, seqs, self._prior(chunk, cols, net), y_mean, y_cov
+            )
             total += float(loss.sum())
             count += loss.shape[0]
         return total / max(count, 1)
@@ -692,14 +699,15 @@ class DAggerTrainer(Trainer):
             perm = torch.randperm(rows, generator=generator).to(self.device)
             for i in range(0, rows, cfg.batch_size):
                 idx = perm[i : i + cfg.batch_size]
-                new_mean, new_cov = net(
+                loss = net.row_loss(
                     mean[idx],
                     cov[idx],
                     costs[idx],
                     seqs[idx] if k else None,
                     prior[idx] if prior is not None else None,
-                )
-                loss = net.target_loss(new_mean, new_cov, y_mean[idx], y_cov[idx]).mean()
+                    y_mean[idx],
+                    y_cov[idx],
+                ).mean()
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()

@@ -358,7 +358,8 @@ class PPOTrainer(Trainer):
             if spec.prior != "none":
                 raise ConfigError(
                     f"train.init_checkpoint: {path} is a {data.get('plugin')!r} network "
-                    "(an MPPI step plus a correction); PPO fine-tunes learned, "
+                    "(it acts on the candidates: an MPPI step plus a correction, or a "
+                    "pick among them); PPO fine-tunes learned, "
                     "learned_plain and learned_weights networks"
                 )
             self.plugin = data.get("plugin", "learned")
@@ -376,7 +377,7 @@ class PPOTrainer(Trainer):
             raise ConfigError("train.learner.learn_cov: PPO fine-tunes mean-only networks")
         if cls.prior != "none":
             raise ConfigError(
-                f"train.learner.name: PPO does not train {cls.plugin!r} (its MPPI step needs "
+                f"train.learner.name: PPO does not train {cls.plugin!r} (its step needs "
                 "the candidates, which PPO's policy does not see); valid: learned, "
                 "learned_plain, learned_weights"
             )

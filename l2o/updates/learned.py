@@ -22,6 +22,20 @@ Plugins:
   input too). The correction's last layer starts at zero, so before training the rule
   *is* MPPI at that temperature, and a trainer that keeps its validation-best network
   never ends worse than MPPI on the imitation loss.
+* ``learned_choice`` -- beyond the paper: the new mean is one of the M candidates, the
+  one with the highest score l_i = -s * c_i + delta_phi_i (c: the step's costs scaled to
+  [0, 1]; s = 1 / ``temperature`` at initialisation, learned; delta_phi zero at
+  initialisation, so the untrained rule takes the lowest-cost candidate, MPPI's step as
+  its temperature goes to 0). Trained by cross-entropy toward the candidate nearest the
+  expert's new mean: a regression onto an expert whose choice the M costs cannot predict
+  averages its possible choices (around an obstacle: left and right give straight on),
+  a classifier still commits to one candidate. An ablation that fails as measured: on
+  Franka Obstacles the candidate nearest the expert is mostly the shifted mean, so the
+  chooser learns to keep its plan and stalls (README, session 11).
+
+``learned_residual`` with ``modes`` = K > 1 proposes K corrections with a score each and
+acts on the best-scored one, trained winner-takes-all: another way to commit to one of
+the expert's possible choices, which keeps MPPI as its untrained rule.
 
 :class:`UpdateNet` is a plain ``torch.nn.Module`` on tensors; the :class:`LearnedUpdate`
 rule around it is the TensorDict boundary. A checkpoint is a dict with ``"meta"`` (the
@@ -37,6 +51,7 @@ checkpoint of each count; give it as the method's ``tuned`` file).
 from __future__ import annotations
 
 import logging
+import math
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -55,10 +70,12 @@ logger = logging.getLogger(__name__)
 CHECKPOINT_FORMAT = "l2o-learned-update/1"
 #: Standardised network inputs are clipped to this range; a +inf cost maps to the top.
 INPUT_CLIP = 10.0
+#: Weight of the non-winning proposals' error in the winner-takes-all loss (``modes`` > 1).
+RELAXED_WTA = 0.05
 
 CostInput = Literal["costs", "weights"]
 CostNorm = Literal["dataset", "relative", "minmax"]
-Prior = Literal["none", "mppi"]
+Prior = Literal["none", "mppi", "choice"]
 
 
 @dataclass
@@ -95,7 +112,12 @@ class NetSpec:
     """"none": the gated or plain proposal h_mu; "mppi": mu = MPPI's weighted mean of all
     M candidates at ``temperature`` plus the network's correction (ungated; zero at
     initialisation). The candidates are an input of :meth:`UpdateNet.prior_mean`, not of
-    the MLP."""
+    the MLP. "choice": mu = the candidate U_j, j = argmax_i l_i, l_i = -s * c_i +
+    delta_i (``learned_choice``; the MLP outputs the M scores delta)."""
+    modes: int = 1
+    """K proposals of the "mppi" prior's correction, each with a score; the rule acts on
+    the best-scored one and is trained winner-takes-all (K = 1: one correction, squared
+    error)."""
     min_cov: float = 1e-6
     """Floor on a learned covariance."""
 
@@ -119,6 +141,12 @@ class UpdateNet(nn.Module):
         self.input_dim = 2 * d + spec.num_samples + self.has_level + spec.sequence_inputs * d
         heads = 2 if spec.gated else 1  # (h, g) or h only
         out = heads * d * (2 if spec.learn_cov else 1)
+        if spec.prior == "choice":
+            out = spec.num_samples  # one score per candidate
+        if spec.modes > 1:
+            if spec.prior != "mppi":
+                raise ValueError("modes > 1 needs the mppi prior (learned_residual)")
+            out = spec.modes * (d + 1)  # K corrections and their K scores
         self.mlp = nn.Sequential(
             nn.Linear(self.input_dim, spec.hidden),
             nn.ReLU(),
@@ -128,13 +156,22 @@ class UpdateNet(nn.Module):
             nn.Dropout(spec.dropout),
             nn.Linear(spec.hidden, out),
         )
-        if spec.prior == "mppi" and (spec.gated or spec.learn_cov):
-            raise ValueError("the mppi prior is an ungated, mean-only update")
+        if spec.prior != "none" and (spec.gated or spec.learn_cov):
+            raise ValueError(f"the {spec.prior} prior is an ungated, mean-only update")
         # Start near "keep the warm start, propose the shifted mean": small last layer;
-        # with the MPPI prior, exactly MPPI: a zero correction.
+        # with a prior, exactly the prior (MPPI, or its lowest-cost candidate).
         with torch.no_grad():
-            self.mlp[-1].weight.mul_(0.0 if spec.prior == "mppi" else 0.1)
+            self.mlp[-1].weight.mul_(0.1 if spec.prior == "none" else 0.0)
             self.mlp[-1].bias.zero_()
+            if spec.modes > 1:
+                # Proposals 2..K start apart (small random weights) so that winner-takes-all
+                # can give them different modes; proposal 1 and the scores start at zero,
+                # so the untrained rule (ties go to the first) is still exactly MPPI.
+                rows = slice(d, spec.modes * d)
+                self.mlp[-1].weight[rows].normal_(0.0, 1e-3)
+        if spec.prior == "choice":
+            # log s: the weight of the scaled costs in the scores, 1 / temperature at first.
+            self.log_cost_scale = nn.Parameter(torch.tensor(-math.log(spec.temperature)))
         for name, size in (("mean", d), ("logcov", d), ("cost", 1), ("level", 1)):
             self.register_buffer(f"{name}_loc", torch.zeros(size))
             self.register_buffer(f"{name}_scale", torch.ones(size))
@@ -151,13 +188,18 @@ class UpdateNet(nn.Module):
         if spec.cost_norm == "relative":
             return costs - self._lowest(costs)
         if spec.cost_norm == "minmax":
-            finite = torch.isfinite(costs)
-            low = self._lowest(costs)
-            high = torch.where(finite, costs, torch.full_like(costs, -torch.inf)).amax(-1, True)
-            high = torch.maximum(high.nan_to_num(0.0, neginf=0.0), low)
-            scaled = (costs - low) / (high - low).clamp_min(1e-12)
-            return torch.where(finite, scaled, torch.ones_like(scaled))  # failed: worst
+            return self._minmax(costs)
         return costs
+
+    @classmethod
+    def _minmax(cls, costs: torch.Tensor) -> torch.Tensor:
+        """Each row's costs scaled to [0, 1] over its finite ones, (B, M); failed: 1."""
+        finite = torch.isfinite(costs)
+        low = cls._lowest(costs)
+        high = torch.where(finite, costs, torch.full_like(costs, -torch.inf)).amax(-1, True)
+        high = torch.maximum(high.nan_to_num(0.0, neginf=0.0), low)
+        scaled = (costs - low) / (high - low).clamp_min(1e-12)
+        return torch.where(finite, scaled, torch.ones_like(scaled))
 
     @staticmethod
     def _lowest(costs: torch.Tensor) -> torch.Tensor:
@@ -231,6 +273,39 @@ class UpdateNet(nn.Module):
         w = softmax_weights(costs, self.spec.temperature)
         return torch.einsum("bm,bmha->bha", w, candidates)
 
+    def choice_scores(
+        self,
+        mean: torch.Tensor,
+        cov: torch.Tensor,
+        costs: torch.Tensor,
+        sequences: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """The "choice" prior's candidate scores l_i = -s * c_i + delta_i, (B, M), from the
+        inputs of :meth:`forward`; a failed (+inf cost) candidate scores -inf."""
+        delta = self.mlp(self.inputs(mean, cov, costs, sequences))
+        scores = delta - self.log_cost_scale.exp() * self._minmax(costs)
+        return scores.masked_fill(~torch.isfinite(costs), -torch.inf)
+
+    def choice_targets(
+        self, costs: torch.Tensor, candidates: torch.Tensor, target_mean: torch.Tensor
+    ) -> torch.Tensor:
+        """Index of the candidate nearest the expert's new mean in the loss's standardised
+        units, (B,) long, among those with a finite cost (any, if none has one).
+
+        Args:
+            costs: (B, M); candidates: (B, M, H, A); target_mean: (B, H, A).
+        """
+        b, m = costs.shape
+        diff = (candidates - target_mean[:, None]).reshape(b, m, -1) / self.mean_scale
+        dist = diff.pow(2).sum(-1)
+        usable = torch.isfinite(costs) | ~torch.isfinite(costs).any(-1, keepdim=True)
+        return dist.masked_fill(~usable, torch.inf).argmin(-1)
+
+    @staticmethod
+    def choice_loss(scores: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """Per-row cross-entropy (B,) of the scores (B, M) against target indices (B,)."""
+        return nn.functional.cross_entropy(scores, targets, reduction="none")
+
     def forward(
         self,
         mean: torch.Tensor,
@@ -241,7 +316,13 @@ class UpdateNet(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """New (mean, cov), each (B, H, A), from shifted mean, cov (B, H, A), costs (B, M)
         (and the last K candidates' sequences (B, K, H, A) when the spec reads them; the
-        "mppi" prior's :meth:`prior_mean` (B, H, A) when the spec has one)."""
+        "mppi" prior's :meth:`prior_mean` (B, H, A), or for "choice" all M candidates
+        (B, M, H, A), when the spec has one)."""
+        if self.spec.prior == "choice":
+            if prior is None:
+                raise ValueError("this network picks a candidate: pass prior (B, M, H, A)")
+            pick = self.choice_scores(mean, cov, costs, sequences).argmax(-1)
+            return prior[torch.arange(prior.shape[0], device=pick.device), pick], cov
         out = self.mlp(self.inputs(mean, cov, costs, sequences))
         d = self.spec.horizon * self.spec.action_dim
         shape = mean.shape
@@ -249,6 +330,10 @@ class UpdateNet(nn.Module):
         if self.spec.prior == "mppi":
             if prior is None:
                 raise ValueError("this network corrects MPPI's step: pass prior (B, H, A)")
+            if self.spec.modes > 1:
+                proposals, scores = self._proposals(out, prior)
+                pick = scores.argmax(-1)
+                return proposals[torch.arange(pick.shape[0], device=pick.device), pick], cov
             # The correction in the mean's standardised units (no offset: zero is MPPI).
             return prior + (chunks[0] * self.mean_scale).reshape(shape), cov
         # Proposals live in standardised units: denormalise with the input statistics so
@@ -270,6 +355,52 @@ class UpdateNet(nn.Module):
         else:
             new_cov = h_sigma
         return new_mean, new_cov.clamp_min(self.spec.min_cov)
+
+    def _proposals(self, out: torch.Tensor, prior: torch.Tensor):
+        """The K proposals (B, K, H, A) = prior + correction_k and their scores (B, K),
+        from the MLP's raw output (B, K * (D + 1))."""
+        b, k = out.shape[0], self.spec.modes
+        d = self.spec.horizon * self.spec.action_dim
+        corrections = (out[:, : k * d].reshape(b, k, d) * self.mean_scale).reshape(
+            b, k, *prior.shape[1:]
+        )
+        return prior[:, None] + corrections, out[:, k * d :]
+
+    def row_loss(
+        self,
+        mean: torch.Tensor,
+        cov: torch.Tensor,
+        costs: torch.Tensor,
+        sequences: torch.Tensor | None,
+        prior: torch.Tensor | None,
+        target_mean: torch.Tensor,
+        target_cov: torch.Tensor,
+    ) -> torch.Tensor:
+        """The training loss per row (B,), from :meth:`forward`'s inputs and the expert's
+        new mean and cov (B, H, A):
+
+        * default: :meth:`target_loss` of the new mean;
+        * ``modes`` = K > 1, winner-takes-all: the squared error of the proposal nearest
+          the target, plus the cross-entropy of the scores against that proposal, plus
+          ``RELAXED_WTA`` times the other proposals' mean error (so none is left behind);
+        * "choice": the cross-entropy of the candidate scores against the candidate
+          nearest the target; ``prior`` then holds those indices (B,) long
+          (:meth:`choice_targets`), not the candidates.
+        """
+        if self.spec.prior == "choice":
+            return self.choice_loss(self.choice_scores(mean, cov, costs, sequences), prior)
+        if self.spec.modes > 1:
+            out = self.mlp(self.inputs(mean, cov, costs, sequences))
+            proposals, scores = self._proposals(out, prior)
+            b, k = scores.shape
+            diff = (proposals - target_mean[:, None]).reshape(b, k, -1) / self.mean_scale
+            err = diff.pow(2).mean(-1)  # (B, K)
+            best = err.detach().argmin(-1)
+            nearest = err.gather(1, best[:, None])[:, 0]
+            others = (err.sum(-1) - nearest) / max(k - 1, 1)
+            return nearest + RELAXED_WTA * others + self.choice_loss(scores, best)
+        new_mean, new_cov = self(mean, cov, costs, sequences, prior)
+        return self.target_loss(new_mean, new_cov, target_mean, target_cov)
 
     def target_loss(
         self,
@@ -360,9 +491,19 @@ class LearnedConfig:
     controller (1 with ``include_best``, else 0); 0 outside a trainer."""
     temperature: float = 1.0
     """Softmax temperature of the weights input and of the MPPI step that
-    ``learned_residual`` corrects (``learned_weights`` and ``learned_residual`` only)."""
+    ``learned_residual`` corrects; for ``learned_choice``, 1 / the initial weight of the
+    [0, 1]-scaled costs in the candidate scores (``learned_weights``,
+    ``learned_residual`` and ``learned_choice`` only)."""
+
+    modes: int = 1
+    """``learned_residual`` only: K > 1 proposals of the correction, each with a learned
+    score; the rule acts on the best-scored one, trained winner-takes-all (a squared-error
+    fit of an expert whose choice the costs cannot predict averages its choices: around
+    an obstacle, left and right give straight on)."""
 
     def __post_init__(self):
+        if self.modes < 1:
+            raise ConfigError(f"modes must be >= 1, got {self.modes}")
         if self.hidden < 1:
             raise ConfigError(f"hidden must be >= 1, got {self.hidden}")
         if not 0.0 <= self.dropout < 1.0:
@@ -392,10 +533,15 @@ class LearnedUpdate(UpdateRule):
 
     def __init__(self, config: LearnedConfig, num_samples: int, horizon: int, action_dim: int):
         super().__init__(config, num_samples, horizon, action_dim)
+        if config.modes > 1 and self.prior != "mppi":
+            raise ConfigError(
+                f"{self.plugin}: modes = {config.modes} needs learned_residual (K proposals "
+                "of its correction); use modes: 1"
+            )
         if self.prior != "none" and config.learn_cov:
             raise ConfigError(
-                f"{self.plugin}: learn_cov must be false (the MPPI step it corrects is "
-                "mean-only); use learned or learned_plain to learn the covariance"
+                f"{self.plugin}: learn_cov must be false (its step, from the candidates, "
+                "is mean-only); use learned or learned_plain to learn the covariance"
             )
         if config.checkpoint is None:
             spec = NetSpec(
@@ -411,6 +557,7 @@ class LearnedUpdate(UpdateRule):
                 sequence_inputs=config.sequence_inputs or 0,
                 temperature=config.temperature,
                 prior=self.prior,
+                modes=config.modes,
             )
             self.net = UpdateNet(spec)
             self.checkpoint_path: Path | None = None
@@ -464,7 +611,10 @@ class LearnedUpdate(UpdateRule):
             )
         else:
             mean_in, cov_in = mean, cov
-        prior = self.net.prior_mean(costs, samples) if has_prior else None
+        if self.net.spec.prior == "choice":
+            prior = samples  # the network picks one of them
+        else:
+            prior = self.net.prior_mean(costs, samples) if has_prior else None
         new_mean, new_cov = self.net(
             mean_in, cov_in, costs, samples[:, -k:] if k else None, prior=prior
         )
@@ -501,8 +651,24 @@ class ResidualLearnedUpdate(LearnedUpdate):
     prior: ClassVar[Prior] = "mppi"
 
 
+class ChoiceLearnedUpdate(LearnedUpdate):
+    """Beyond the paper: the new mean is one of the M candidates, picked by learned scores
+    that start as "lowest cost" (the network reads the costs; ``cost_norm: minmax`` gives
+    it each step's scaled costs and their level)."""
+
+    plugin: ClassVar[str] = "learned_choice"
+    gated: ClassVar[bool] = False
+    prior: ClassVar[Prior] = "choice"
+
+
 #: Registered name -> rule class, for trainers building a learner from a spec name.
 RULES = {
     cls.plugin: cls
-    for cls in (LearnedUpdate, PlainLearnedUpdate, WeightsLearnedUpdate, ResidualLearnedUpdate)
+    for cls in (
+        LearnedUpdate,
+        PlainLearnedUpdate,
+        WeightsLearnedUpdate,
+        ResidualLearnedUpdate,
+        ChoiceLearnedUpdate,
+    )
 }
