@@ -15,10 +15,12 @@
 #     --run-dir runs/train_reacher_mM_modes
 # which is this file's schedule; `l2o train franka_reacher_l2o_modes` runs every M in one
 # run directory.
-# OUTCOME (measured, README "Four proposals on Franka Reacher (session 11)"): on the 30
-# test episodes of Table 1 76.67 % at 4 samples and 70.00 % at 2 (the paper's L2O 63.33
-# and 16.67, the one-proposal correction 53.33 and 6.67); on 150 test episodes 78.00 and
-# 62.00 % (one proposal 53.33 and 6.00, McNemar p 1.3e-05 and 2.2e-24).
+# OUTCOME (measured, README "Four proposals on Franka Reacher (session 11)"), training
+# seed 0: on the 30 test episodes of Table 1 93.33 / 93.33 / 76.67 / 70.00 % at 16 / 8 /
+# 4 / 2 samples (the paper's L2O 100 / 80 / 63.33 / 16.67; one proposal 100 / 90 / 53.33
+# / 6.67); on 150 test episodes 97.33 / 96.00 / 78.00 / 62.00 % (one proposal 98.67 /
+# 88.67 / 53.33 / 6.00). NOT ROBUST at 4: training seed 1 scored 43.33 % (30) and
+# 50.00 % (150), level with one proposal. At 2, 10 iterations: 82.67 % on 150.
 include: franka_reacher_l2o_residual.yaml
 train:
   learner: {name: learned_residual, hidden: 2048, dropout: 0.1, cost_norm: minmax, temperature: 0.01, modes: 4}
