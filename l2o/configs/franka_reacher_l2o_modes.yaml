@@ -19,8 +19,9 @@
 # seed 0: on the 30 test episodes of Table 1 93.33 / 93.33 / 76.67 / 70.00 % at 16 / 8 /
 # 4 / 2 samples (the paper's L2O 100 / 80 / 63.33 / 16.67; one proposal 100 / 90 / 53.33
 # / 6.67); on 150 test episodes 97.33 / 96.00 / 78.00 / 62.00 % (one proposal 98.67 /
-# 88.67 / 53.33 / 6.00). NOT ROBUST at 4: training seed 1 scored 43.33 % (30) and
-# 50.00 % (150), level with one proposal. At 2, 10 iterations: 82.67 % on 150.
+# 88.67 / 53.33 / 6.00). SEED-DEPENDENT at 4: training seeds 1 / 2 scored 43.33 / 73.33 %
+# (30) and 50.00 / 82.00 % (150; seed 1 level with one proposal). At 2, 10 iterations:
+# 82.67 % on 150.
 include: franka_reacher_l2o_residual.yaml
 train:
   learner: {name: learned_residual, hidden: 2048, dropout: 0.1, cost_norm: minmax, temperature: 0.01, modes: 4}
