@@ -24,6 +24,7 @@ from l2o.updates.learned import (
     LearnedUpdate,
     ResidualLearnedUpdate,
     load_checkpoint,
+    step_gain,
 )
 from l2o.updates.mppi import MPPIConfig, MPPIUpdate
 
@@ -169,7 +170,8 @@ def test_tiny_dagger_run_lowers_validation_loss(tmp_path):
 def test_residual_learner_starts_at_mppi_over_its_own_candidates(tmp_path):
     """A fresh ``learned_residual`` scores exactly M-sample MPPI's validation loss, with the
     candidates drawn by the learner's own eval-time controller (the trainer instead
-    rebuilds them from the expert's sample set), and training keeps a network no worse."""
+    rebuilds them from the expert's sample set), and training keeps a network no worse;
+    the step gains the history records match the same recomputation."""
     learner = {"name": "learned_residual", "hidden": 32, "temperature": 0.3}
     trainer = tiny_trainer(tmp_path, iterations=1, learner=learner)
     final = trainer.fit()
@@ -188,6 +190,18 @@ def test_residual_learner_starts_at_mppi_over_its_own_candidates(tmp_path):
     assert history[0]["start_val"] == pytest.approx(float(loss), rel=1e-5)
     assert history[-1]["best_val"] <= history[0]["start_val"]
     assert load_checkpoint(final)["plugin"] == "learned_residual"
+    # The recorded step gains, recomputed from the eval-time controller's candidates: the
+    # kept network's, and the expert's rule (minmax MPPI at 0.1) on the learner's M.
+    target, units = val["expert_mean"], net.mean_scale
+    expert_rule = MPPIUpdate(MPPIConfig(temperature=0.1, normalize_costs="minmax"), 4, 8, 1)
+    mppi_gain = step_gain(
+        expert_rule.update(mean, cov, costs, candidates).mean, mean, target, units
+    )
+    learned = ctrl.update_rule.update(mean, cov, costs, candidates).mean
+    assert history[-1]["val_gain_mppi"] == pytest.approx(float(mppi_gain), rel=1e-5)
+    assert history[-1]["val_gain"] == pytest.approx(
+        float(step_gain(learned, mean, target, units)), rel=1e-4
+    )
 
 
 def test_choice_learner_learns_to_pick_the_candidate_nearest_the_expert(tmp_path):

@@ -326,3 +326,53 @@ def test_modes_need_the_residual_rule():
         LearnedUpdate(LearnedConfig(hidden=8, modes=3), 4, 5, 2)
     with pytest.raises(ConfigError, match="modes must be"):
         LearnedConfig(modes=0)
+
+
+def test_step_scale_multiplies_the_step_from_the_shifted_mean():
+    """step_scale k acts on shifted mean + k x (the rule's new mean - shifted mean), for
+    the gated rule (reference: its own k = 1 output) and for learned_residual (reference:
+    :class:`MPPIUpdate`'s step, untrained); the covariance is untouched."""
+    b, m, h, a = 3, 6, 4, 2
+    mean, cov, costs = problem(b, m, h, a, seed=11)
+    costs = costs / 10.0
+    samples = torch.randn(b, m, h, a, generator=torch.Generator().manual_seed(12))
+    ref = MPPIUpdate(MPPIConfig(temperature=0.5), m, h, a).update(mean, cov, costs, samples)
+    torch.manual_seed(0)
+    gated = LearnedUpdate(LearnedConfig(hidden=8), m, h, a)
+    base = gated.update(mean, cov, costs, samples).mean
+    for scale in (0.5, 2.0):
+        residual = ResidualLearnedUpdate(
+            LearnedConfig(hidden=8, temperature=0.5, step_scale=scale), m, h, a
+        )
+        out = residual.update(mean, cov, costs, samples)
+        torch.testing.assert_close(out.mean, mean + scale * (ref.mean - mean))
+        assert torch.equal(out.cov, cov)
+        gated.config.step_scale = scale
+        torch.testing.assert_close(
+            gated.update(mean, cov, costs, samples).mean, mean + scale * (base - mean)
+        )
+    with pytest.raises(ConfigError, match="step_scale must be"):
+        LearnedConfig(step_scale=0.0)
+
+
+def test_step_gain_identities():
+    """step_gain: the expert's own step 1, keeping the mean 0, half the step 0.5, and a
+    component orthogonal to every expert step changes nothing; per-entry units apply."""
+    from l2o.updates.learned import step_gain
+
+    g = torch.Generator().manual_seed(3)
+    mean, target = torch.randn(5, 4, 2, generator=g), torch.randn(5, 4, 2, generator=g)
+    expert = target - mean
+    assert float(step_gain(target, mean, target)) == pytest.approx(1.0)
+    assert float(step_gain(mean, mean, target)) == 0.0
+    assert float(step_gain(mean + 0.5 * expert, mean, target)) == pytest.approx(0.5)
+    flat = expert.reshape(5, -1)
+    noise = torch.randn(5, 8, generator=g)
+    noise -= (noise * flat).sum(-1, keepdim=True) / flat.pow(2).sum(-1, keepdim=True) * flat
+    assert float(step_gain(target + noise.view(5, 4, 2), mean, target)) == pytest.approx(1.0)
+    scale = torch.tensor([1.0, 2.0] * 4)
+    only_first = mean + expert * torch.tensor([1.0, 0.0])  # action 0 of the expert's step
+    want = expert[..., 0].pow(2).sum() / (
+        expert[..., 0].pow(2).sum() + expert[..., 1].pow(2).sum() / 4
+    )
+    assert float(step_gain(only_first, mean, target, scale)) == pytest.approx(float(want))

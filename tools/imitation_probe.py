@@ -11,25 +11,34 @@ candidates:
    shifted mean) on the learner's cost features (min-max costs and softmax weights at
    four temperatures), fitted on (up to) 12000 training rows, R^2 on the validation rows,
    for experts at several temperatures (relabelled from the stored costs of all N
-   candidates; the states stay those of the run's expert).
+   candidates; the states stay those of the run's expert);
+3. each update's step s = new mean - shifted mean against the expert's step e, in the
+   loss's units: the gain <s, e> / <e, e> (1: follows the expert's step on average; below
+   1: shrinks it, which a squared-error fit does where the M costs leave the expert's
+   choice uncertain) and the norm ratio |s| / |e|, over the plan and for the first action
+   (the one the MPC executes), and the alignment gain / ratio (a cosine, blind to the
+   step's length). A squared-error fit gives a well-aligned but shrunken step (its
+   loss-optimal length is the alignment times the expert's); MPPI's step is full-length
+   and, with few samples, poorly aligned. ``step_scale`` (LearnedConfig) lengthens it.
 
 A target whose R^2 is near 0 is, from M costs, close to unpredictable noise: the
 loss-optimal learner then shrinks toward "keep the shifted mean".
 
 Usage: ``python tools/imitation_probe.py franka_obstacles_l2o runs/train_franka_obstacles_l2o 16``
-(config, run dir, M). Memory: rebuilds N candidates for 256 rows at a time.
+(config, run dir, M, then the run's training overrides, if any). Memory: rebuilds N candidates for 256 rows at a time.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import torch
 
 from l2o.api import experiment_config
 from l2o.trainers.dagger import DAggerTrainer, restore_buffer
-from l2o.updates.learned import NetSpec, UpdateNet, load_checkpoint
+from l2o.updates.learned import NetSpec, UpdateNet, load_checkpoint, step_dots, step_gain
 from l2o.updates.mppi import softmax_weights
 
 
@@ -39,9 +48,15 @@ def main() -> None:
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("m", type=int)
     parser.add_argument("--train-rows", type=int, default=12000)
-    args = parser.parse_args()
-    torch.set_num_threads(1)
-    exp = experiment_config(args.config)
+    parser.add_argument("--val-rows", type=int, default=0, help="a random subset (0: all)")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--no-linear", action="store_true", help="skip the linear probe")
+    parser.add_argument("--checkpoint", type=Path, help="the learner (default M{m}/final.pt)")
+    parser.add_argument("--json", type=Path, help="also write section 3's plan figures here")
+    parser.add_argument("overrides", nargs="*", help="key=value, as the run's training had")
+    args = parser.parse_intermixed_args()
+    torch.set_num_threads(args.threads)
+    exp = experiment_config(args.config, args.overrides)
     fields = {k: v for k, v in exp.train.items() if k != "name"}
     trainer = DAggerTrainer(DAggerTrainer.Config(**fields), exp, "/tmp/imitation_probe")
     state = torch.load(args.run_dir / "bootstrap/state.pt", weights_only=False)
@@ -52,6 +67,9 @@ def main() -> None:
     val = restore_buffer(root / "val", n_val * t, state["val_rows"])[: state["val_rows"]]
     pick = torch.randperm(train.shape[0], generator=torch.Generator().manual_seed(0))
     train = train[pick[: args.train_rows]]
+    if args.val_rows:
+        pick = torch.randperm(val.shape[0], generator=torch.Generator().manual_seed(1))
+        val = val[pick[: args.val_rows]]
     cols = trainer.learner_columns(args.m)
 
     def candidates(rows):  # (R, N', H, A), as the controller drew them
@@ -66,7 +84,7 @@ def main() -> None:
             out.append((w * candidates(chunk)).sum(1) - chunk.get("shifted_mean"))
         return torch.cat(out).double()
 
-    final = args.run_dir / f"M{args.m}/final.pt"
+    final = args.checkpoint or args.run_dir / f"M{args.m}/final.pt"
     net = None
     if final.is_file():
         data = load_checkpoint(final)
@@ -100,12 +118,62 @@ def main() -> None:
             first[f"MPPI({args.m}), T = {temperature}"] = pred
         if final.is_file():
             k = net.spec.sequence_inputs
-            pred, _ = net(mean, cov, costs, chosen[:, -k:] if k else None)
+            prior = None
+            if net.spec.prior == "mppi":
+                prior = net.prior_mean(costs, chosen)
+            elif net.spec.prior == "choice":
+                prior = chosen
+            pred, _ = net(mean, cov, costs, chosen[:, -k:] if k else None, prior=prior)
             print(f"  trained learner ({final})  {loss(pred):.4f}")
             first["trained learner"] = pred
+        # MPPI with more of the expert's candidates (its first M' samples and the extras):
+        # where a larger sample count closes the loop better (README), how its step
+        # compares with the expert's, in the same units.
+        larger = {}
+        for m_big in (2 * args.m, 4 * args.m, 8 * args.m):
+            if m_big >= trainer.n:
+                break
+            big_cols, parts = trainer.learner_columns(m_big), []
+            for chunk in val.split(256):
+                w = softmax_weights(chunk.get("costs")[:, big_cols], 0.01)[:, :, None, None]
+                parts.append((w * candidates(chunk)[:, big_cols]).sum(1))
+            larger[f"MPPI({m_big}), T = 0.01"] = torch.cat(parts)
+            print(f"  MPPI({m_big}), T = 0.01     {loss(larger[f'MPPI({m_big}), T = 0.01']):.4f}")
+        first.update(larger)
         for name, pred in first.items():  # the action the MPC executes
             rms = (pred[:, 0] - target[:, 0]).pow(2).mean().sqrt()
             print(f"  rms error of the first action, {name}: {rms:.4f}")
+        print(
+            "step against the expert's step (gain <s,e>/<e,e>, norm ratio |s|/|e|, "
+            "alignment = gain / ratio = <s,e>/(|s||e|)):"
+        )
+        units = net.mean_scale
+        summary = {"m": args.m, "rules": {}}  # --json: per rule, plan-wide figures
+        for name, pred in first.items():
+            for part, sl in (("plan", slice(None)), ("first action", slice(0, 1))):
+                d = pred.shape[2] * pred[:, sl].shape[1]  # entries of this part
+                u = units.reshape(pred.shape[1:])[sl].reshape(d)
+                gain = float(step_gain(pred[:, sl], mean[:, sl], target[:, sl], u))
+                _, e2 = step_dots(mean[:, sl], mean[:, sl], target[:, sl], u)
+                s2, _ = step_dots(pred[:, sl], mean[:, sl], pred[:, sl], u)
+                ratio = float((s2 / e2).sqrt())
+                corr = gain / ratio if ratio > 0 else 0.0
+                print(
+                    f"  {name:<24} {part:<12} gain {gain:.3f}  norm ratio {ratio:.3f}  "
+                    f"alignment {corr:.3f}"
+                )
+                if part == "plan":
+                    summary["rules"][name] = {
+                        "loss": loss(pred),
+                        "gain": gain,
+                        "norm_ratio": ratio,
+                        "alignment": corr,
+                    }
+        if args.json:
+            args.json.write_text(json.dumps(summary, indent=1))
+
+    if args.no_linear:
+        return
 
     def features(rows):
         c = rows.get("costs")[:, cols].double()

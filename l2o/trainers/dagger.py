@@ -67,7 +67,7 @@ from l2o.controller import MPCController
 from l2o.shift import shift
 from l2o.tasks.base import episode_record
 from l2o.trainers.base import Trainer
-from l2o.updates.learned import LearnedUpdate, atomic_save, checkpoint_payload
+from l2o.updates.learned import LearnedUpdate, atomic_save, checkpoint_payload, step_dots
 
 logger = logging.getLogger(__name__)
 # torchrl logs every storage initialisation at INFO; that is noise inside a progress bar.
@@ -663,6 +663,35 @@ class DAggerTrainer(Trainer):
             count += loss.shape[0]
         return total / max(count, 1)
 
+    @torch.no_grad()
+    def validation_gain(
+        self, learner: LearnedUpdate, val: TensorDictBase, cols: torch.Tensor
+    ) -> tuple[float, float]:
+        """:func:`~l2o.updates.learned.step_gain` on the validation rows, in the network's
+        units, of the learner (dropout off) and, for reference, of the expert's own update
+        rule given the learner's M candidates (MPPI with M samples): the learner takes
+        more of the expert's step than MPPI at its sample count where it helps in closed
+        loop (README, "What the learned step is made of (session 12)")."""
+        net = learner.net
+        net.eval()
+        rule = self.expert.update_rule
+        sums = torch.zeros(3, dtype=torch.float64)  # <s,e> learner, <s,e> MPPI, |e|^2
+        for chunk in val.split(256):  # the candidates are rebuilt: R * M * H * A floats
+            chunk = chunk.to(self.device)
+            mean, cov, costs, seqs, y_mean, _ = self._batches(chunk, cols, net.spec.sequence_inputs)
+            candidates = self._candidates(chunk, cols)
+            prior = None
+            if net.spec.prior == "choice":  # forward picks one of the candidates
+                prior = candidates
+            elif net.spec.prior == "mppi":
+                prior = net.prior_mean(costs, candidates)
+            new_mean, _ = net(mean, cov, costs, seqs, prior=prior)
+            mppi = rule.update(mean, cov, costs, candidates).mean
+            dot, expert_sq = step_dots(new_mean, mean, y_mean, net.mean_scale)
+            dot_mppi, _ = step_dots(mppi, mean, y_mean, net.mean_scale)
+            sums += torch.stack([dot, dot_mppi, expert_sq]).cpu()
+        return float(sums[0] / sums[2]), float(sums[1] / sums[2])
+
     def train_network(
         self,
         learner: LearnedUpdate,
@@ -844,6 +873,7 @@ class DAggerTrainer(Trainer):
                 new_rows=collected,
                 seconds_total=time.perf_counter() - it_start,
             )
+            record["val_gain"], record["val_gain_mppi"] = self.validation_gain(learner, val_k, cols)
             replaced = None
             if select == "success":
                 record["val_success"] = self.closed_loop_success(learner, m)
@@ -860,7 +890,7 @@ class DAggerTrainer(Trainer):
             history.append(record)
             logger.info(
                 "M=%d iteration %d: beta %.3f, rollout success %s, %d rows, val %.4g -> "
-                "best %.4g%s (%.0f s)",
+                "best %.4g, step gain %.3f (MPPI %.3f)%s (%.0f s)",
                 m,
                 k,
                 record["beta"],
@@ -868,6 +898,8 @@ class DAggerTrainer(Trainer):
                 record["rows"],
                 record["start_val"],
                 record["best_val"],
+                record["val_gain"],
+                record["val_gain_mppi"],
                 ""
                 if "val_success" not in record
                 else f", closed-loop validation success {100 * record['val_success']:.1f}%",
@@ -1012,7 +1044,9 @@ class DAggerTrainer(Trainer):
 
 
 def plot_history(history: list[dict], path: Path, title: str) -> Path | None:
-    """Loss curve PNG: training and validation loss against cumulative epochs."""
+    """Loss curve PNG: training and validation loss against cumulative epochs, and (where
+    the history records them) each iteration's step gain of the learner and of M-sample
+    MPPI, with the closed-loop validation success when it was scored."""
     try:
         import matplotlib
 
@@ -1021,7 +1055,11 @@ def plot_history(history: list[dict], path: Path, title: str) -> Path | None:
     except ImportError:  # plotting is a convenience, never a reason to fail a run
         logger.warning("matplotlib missing: no loss curve")
         return None
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    gains = [r for r in history if "val_gain" in r]  # runs before session 12 have none
+    if gains:
+        fig, (ax, ax_gain) = plt.subplots(1, 2, figsize=(11, 3.5))
+    else:
+        fig, ax = plt.subplots(figsize=(6, 3.5))
     offset = 0
     for i, rec in enumerate(history):
         epochs = [offset + e for e in rec["epoch"]]
@@ -1043,6 +1081,25 @@ def plot_history(history: list[dict], path: Path, title: str) -> Path | None:
     ax.set_ylabel("imitation loss")
     ax.set_title(title)
     ax.legend()
+    if gains:
+        its = [r["iteration"] for r in gains]
+        ax_gain.plot(its, [r["val_gain"] for r in gains], "o-", label="learner")
+        ax_gain.plot(its, [r["val_gain_mppi"] for r in gains], "k--", label="MPPI, same M")
+        ax_gain.set_xlabel("DAgger iteration")
+        ax_gain.set_ylabel("step gain on validation rows")
+        ax_gain.set_title("share of the expert's step taken")
+        if any("val_success" in r for r in gains):
+            twin = ax_gain.twinx()
+            done = [r for r in gains if "val_success" in r]
+            twin.plot(
+                [r["iteration"] for r in done],
+                [100 * r["val_success"] for r in done],
+                "s:",
+                color="tab:green",
+                label="closed-loop success",
+            )
+            twin.set_ylabel("closed-loop validation success %", color="tab:green")
+        ax_gain.legend(loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

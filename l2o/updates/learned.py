@@ -420,6 +420,47 @@ class UpdateNet(nn.Module):
         return err
 
 
+def step_gain(
+    new_mean: torch.Tensor,
+    mean: torch.Tensor,
+    target_mean: torch.Tensor,
+    scale: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """How much of the expert's step a rule takes, on average: the scalar
+    sum_b <s_b, e_b> / sum_b |e_b|^2 with s = new_mean - mean (the rule's step) and
+    e = target_mean - mean (the expert's), each entry divided by ``scale``.
+
+    1: the expert's step (plus anything orthogonal to it); 0: no part of it (keeping the
+    mean, or a step uncorrelated with the expert's). Unlike the squared-error imitation
+    loss it does not reward shrinking a step toward zero, and across sample counts of
+    MPPI and the learners of both Franka tasks it ranks closed-loop success where that
+    loss does not (README, "What the learned step is made of (session 12)").
+
+    Args:
+        new_mean, mean, target_mean: (B, H, A) the rule's new mean, the shifted mean it
+            started from, the expert's new mean.
+        scale: (H * A,) per-entry units (a network's ``mean_scale``); None: 1.
+    """
+    dot, expert_sq = step_dots(new_mean, mean, target_mean, scale)
+    return dot / expert_sq.clamp_min(1e-300)
+
+
+def step_dots(
+    new_mean: torch.Tensor,
+    mean: torch.Tensor,
+    target_mean: torch.Tensor,
+    scale: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`step_gain`'s numerator and denominator (float64 scalars), to pool over
+    chunks of rows."""
+    b = mean.shape[0]
+    step = (new_mean - mean).reshape(b, -1).double()
+    expert = (target_mean - mean).reshape(b, -1).double()
+    if scale is not None:
+        step, expert = step / scale.double(), expert / scale.double()
+    return (step * expert).sum(), expert.pow(2).sum()
+
+
 # -- checkpoints ------------------------------------------------------------------------
 def checkpoint_payload(net: UpdateNet, plugin: str, extra: dict | None = None) -> dict:
     """The loadable part of a checkpoint: ``format``, ``plugin``, ``meta``, ``model``."""
@@ -501,7 +542,19 @@ class LearnedConfig:
     fit of an expert whose choice the costs cannot predict averages its choices: around
     an obstacle, left and right give straight on)."""
 
+    step_scale: float = 1.0
+    """At inference: act on the shifted mean plus this multiple of the learned step
+    (new mean - shifted mean); 1: the trained rule. A squared-error fit of an expert
+    that the inputs predict only in part shrinks its step toward zero (the loss-optimal
+    length of a step whose direction has correlation rho with the expert's is rho times
+    the expert's length). On Franka Obstacles at 32 samples the trained step points
+    better than MPPI's at half its length (``tools/imitation_probe.py``), yet k = 2
+    lowered closed-loop success (30 vs 41 % of 100 validation episodes): a dial to
+    test that, not a fix. Not stored in checkpoints."""
+
     def __post_init__(self):
+        if self.step_scale <= 0:
+            raise ConfigError(f"step_scale must be > 0, got {self.step_scale}")
         if self.modes < 1:
             raise ConfigError(f"modes must be >= 1, got {self.modes}")
         if self.hidden < 1:
@@ -618,6 +671,9 @@ class LearnedUpdate(UpdateRule):
         new_mean, new_cov = self.net(
             mean_in, cov_in, costs, samples[:, -k:] if k else None, prior=prior
         )
+        scale = self.config.step_scale
+        if scale != 1.0:
+            new_mean = mean_in + scale * (new_mean - mean_in)
         # A fixed covariance passes through untouched (no float32 round trip).
         new_cov = new_cov.to(cov.dtype) if self.net.spec.learn_cov else cov
         return new_mean.to(mean.dtype), new_cov, state
