@@ -21,7 +21,8 @@
 # / 6.67); on 150 test episodes 97.33 / 96.00 / 78.00 / 62.00 % (one proposal 98.67 /
 # 88.67 / 53.33 / 6.00). SEED-DEPENDENT at 4: training seeds 1 / 2 scored 43.33 / 73.33 %
 # (30) and 50.00 / 82.00 % (150; seed 1 level with one proposal). At 2, 10 iterations:
-# 82.67 % on 150.
+# 82.67 % on 150. Session 12, training seed 1: at 8 93.33 % (30) / 93.33 % (150); at 2
+# with 10 iterations 93.33 % (30) / 87.33 % (150).
 include: franka_reacher_l2o_residual.yaml
 train:
   learner: {name: learned_residual, hidden: 2048, dropout: 0.1, cost_norm: minmax, temperature: 0.01, modes: 4}
