@@ -27,7 +27,7 @@
 #      test episodes 0..149 (a tighter estimate than the table's 30: its first 30 are those);
 #      ... pack 256  only packs.
 #   (or `probe BUDGET`: the set-up, then one bootstrap chunk and one iteration of 128
-#    rollouts, for timings)
+#    rollouts, for timings; `setup BUDGET`: the set-up alone, before one's own commands)
 #   CONFIG=name (default franka_obstacles_l2o_gpu) trains and evaluates another config
 #   (e.g. franka_obstacles_l2o_residual_gpu) in runs/train_<name>, evals in runs/eval_<name>_*;
 #   TRAIN_ARGS="key=value ..." adds overrides to every training command (e.g.
@@ -159,5 +159,6 @@ case $phase in
   episodes) evaluate test "$3" "$4"; pack "${5:-}" ;;
   pack) pack "$3" ;;
   probe) setup; probe ;;
-  *) echo "usage: $0 start|more BUDGET M:K,... [PACK_M] | gen BUDGET M,... [PACK_M] | episodes BUDGET M,... EPISODES [PACK_M] | pack M | probe BUDGET" >&2; exit 2 ;;
+  setup) setup ;;  # only the set-up: for one's own commands after it in the same call
+  *) echo "usage: $0 start|more BUDGET M:K,... [PACK_M] | gen BUDGET M,... [PACK_M] | episodes BUDGET M,... EPISODES [PACK_M] | pack M | probe BUDGET | setup BUDGET" >&2; exit 2 ;;
 esac
