@@ -669,9 +669,9 @@ class DAggerTrainer(Trainer):
     ) -> tuple[float, float]:
         """:func:`~l2o.updates.learned.step_gain` on the validation rows, in the network's
         units, of the learner (dropout off) and, for reference, of the expert's own update
-        rule given the learner's M candidates (MPPI with M samples): the learner takes
-        more of the expert's step than MPPI at its sample count where it helps in closed
-        loop (README, "What the learned step is made of (session 12)")."""
+        rule given the learner's M candidates (MPPI with M samples). In the Franka runs
+        no learner whose gain was below MPPI's beat MPPI in closed loop (README, "What
+        the learned step is made of", session 12)."""
         net = learner.net
         net.eval()
         rule = self.expert.update_rule

@@ -432,9 +432,10 @@ def step_gain(
 
     1: the expert's step (plus anything orthogonal to it); 0: no part of it (keeping the
     mean, or a step uncorrelated with the expert's). Unlike the squared-error imitation
-    loss it does not reward shrinking a step toward zero, and across sample counts of
-    MPPI and the learners of both Franka tasks it ranks closed-loop success where that
-    loss does not (README, "What the learned step is made of (session 12)").
+    loss it does not reward shrinking a step toward zero; against the temperature-0.01
+    experts of the Franka runs it ranked MPPI's sample counts and the learners by
+    closed-loop success where that loss did not (README, "What the learned step is made
+    of", session 12); against a softer expert a high gain did not help: not sufficient.
 
     Args:
         new_mean, mean, target_mean: (B, H, A) the rule's new mean, the shifted mean it
