@@ -19,7 +19,8 @@ candidates:
    (the one the MPC executes), and the alignment gain / ratio (a cosine, blind to the
    step's length). A squared-error fit gives a well-aligned but shrunken step (its
    loss-optimal length is the alignment times the expert's); MPPI's step is full-length
-   and, with few samples, poorly aligned. ``step_scale`` (LearnedConfig) lengthens it.
+   and, with few samples, poorly aligned. ``step_scale`` (LearnedConfig) lengthens it
+   (on Franka Obstacles at 32 samples that lowered closed-loop success; README).
 
 A target whose R^2 is near 0 is, from M costs, close to unpredictable noise: the
 loss-optimal learner then shrinks toward "keep the shifted mean".
@@ -117,13 +118,7 @@ def main() -> None:
             print(f"  MPPI({args.m}), T = {temperature:<5}      {loss(pred):.4f}")
             first[f"MPPI({args.m}), T = {temperature}"] = pred
         if final.is_file():
-            k = net.spec.sequence_inputs
-            prior = None
-            if net.spec.prior == "mppi":
-                prior = net.prior_mean(costs, chosen)
-            elif net.spec.prior == "choice":
-                prior = chosen
-            pred, _ = net(mean, cov, costs, chosen[:, -k:] if k else None, prior=prior)
+            pred, _ = net.from_candidates(mean, cov, costs, chosen)
             print(f"  trained learner ({final})  {loss(pred):.4f}")
             first["trained learner"] = pred
         # MPPI with more of the expert's candidates (its first M' samples and the extras):

@@ -675,21 +675,18 @@ class DAggerTrainer(Trainer):
         net = learner.net
         net.eval()
         rule = self.expert.update_rule
-        sums = torch.zeros(3, dtype=torch.float64)  # <s,e> learner, <s,e> MPPI, |e|^2
+        # <s,e> learner, <s,e> MPPI, |e|^2, summed on the device: one host sync at the end.
+        sums = torch.zeros(3, dtype=torch.float64, device=self.device)
         for chunk in val.split(256):  # the candidates are rebuilt: R * M * H * A floats
             chunk = chunk.to(self.device)
-            mean, cov, costs, seqs, y_mean, _ = self._batches(chunk, cols, net.spec.sequence_inputs)
+            mean, cov, costs, _, y_mean, _ = self._batches(chunk, cols)
             candidates = self._candidates(chunk, cols)
-            prior = None
-            if net.spec.prior == "choice":  # forward picks one of the candidates
-                prior = candidates
-            elif net.spec.prior == "mppi":
-                prior = net.prior_mean(costs, candidates)
-            new_mean, _ = net(mean, cov, costs, seqs, prior=prior)
+            new_mean, _ = net.from_candidates(mean, cov, costs, candidates)
             mppi = rule.update(mean, cov, costs, candidates).mean
             dot, expert_sq = step_dots(new_mean, mean, y_mean, net.mean_scale)
             dot_mppi, _ = step_dots(mppi, mean, y_mean, net.mean_scale)
-            sums += torch.stack([dot, dot_mppi, expert_sq]).cpu()
+            sums += torch.stack([dot, dot_mppi, expert_sq])
+        sums = sums.cpu()
         return float(sums[0] / sums[2]), float(sums[1] / sums[2])
 
     def train_network(

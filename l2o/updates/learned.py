@@ -356,6 +356,21 @@ class UpdateNet(nn.Module):
             new_cov = h_sigma
         return new_mean, new_cov.clamp_min(self.spec.min_cov)
 
+    def from_candidates(
+        self, mean: torch.Tensor, cov: torch.Tensor, costs: torch.Tensor, candidates: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`forward` from the M candidates themselves, (B, M, H, A) (or only the last
+        ``sequence_inputs`` of them for a network without a prior): the sequences it reads
+        and the prior (MPPI's step, or the candidates to pick from) are derived here, as
+        the update rule acts."""
+        k = self.spec.sequence_inputs
+        prior = None
+        if self.spec.prior == "choice":
+            prior = candidates
+        elif self.spec.prior == "mppi":
+            prior = self.prior_mean(costs, candidates)
+        return self(mean, cov, costs, candidates[:, -k:] if k else None, prior=prior)
+
     def _proposals(self, out: torch.Tensor, prior: torch.Tensor):
         """The K proposals (B, K, H, A) = prior + correction_k and their scores (B, K),
         from the MLP's raw output (B, K * (D + 1))."""
@@ -665,13 +680,7 @@ class LearnedUpdate(UpdateRule):
             )
         else:
             mean_in, cov_in = mean, cov
-        if self.net.spec.prior == "choice":
-            prior = samples  # the network picks one of them
-        else:
-            prior = self.net.prior_mean(costs, samples) if has_prior else None
-        new_mean, new_cov = self.net(
-            mean_in, cov_in, costs, samples[:, -k:] if k else None, prior=prior
-        )
+        new_mean, new_cov = self.net.from_candidates(mean_in, cov_in, costs, samples)
         scale = self.config.step_scale
         if scale != 1.0:
             new_mean = mean_in + scale * (new_mean - mean_in)
