@@ -20,6 +20,8 @@ from l2o.updates.learned import (
     ResidualLearnedUpdate,
     UpdateNet,
     WeightsLearnedUpdate,
+    orthogonal_part,
+    step_gain,
 )
 from l2o.updates.mppi import MPPIConfig, MPPIUpdate
 
@@ -243,6 +245,87 @@ def test_residual_starts_as_mppi_and_adds_its_correction():
     )
 
 
+def test_orthogonal_part_closed_forms():
+    """orthogonal_part: in 2-D, (3, 4) against (1, 0) is (0, 4); the result is orthogonal
+    to the direction and the two parts add back up; a zero direction changes nothing;
+    the direction broadcasts over a proposal dimension."""
+    torch.testing.assert_close(
+        orthogonal_part(torch.tensor([[3.0, 4.0]]), torch.tensor([[2.0, 0.0]])),
+        torch.tensor([[0.0, 4.0]]),
+    )
+    g = torch.Generator().manual_seed(13)
+    v, d = torch.randn(6, 10, generator=g), torch.randn(6, 10, generator=g)
+    p = orthogonal_part(v, d)
+    torch.testing.assert_close((p * d).sum(-1), torch.zeros(6), atol=1e-5, rtol=0)
+    along = (v * d).sum(-1, keepdim=True) / d.pow(2).sum(-1, keepdim=True) * d
+    torch.testing.assert_close(p + along, v)
+    assert torch.equal(orthogonal_part(v, torch.zeros(6, 10)), v)
+    three = orthogonal_part(torch.randn(6, 3, 10, generator=g), d[:, None])
+    torch.testing.assert_close((three * d[:, None]).sum(-1), torch.zeros(6, 3), atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("modes", [1, 3])
+def test_orthogonal_correction_keeps_all_of_mppis_step(modes):
+    """learned_residual with ``correction: orthogonal``: untrained it is MPPI (reference:
+    :class:`MPPIUpdate`); with a forced correction its step s = new mean - shifted mean
+    satisfies <s, m> = |m|^2 for MPPI's step m (standardised units), so |s| >= |m|; and
+    when the correction is the expert's step e itself, its gain is MPPI's plus
+    |P e|^2 / |e|^2 >= 0 (P: the part orthogonal to m), the closed form."""
+    b, m, h, a = 5, 6, 4, 2
+    cfg = LearnedConfig(hidden=16, temperature=0.5, modes=modes, correction="orthogonal")
+    rule = ResidualLearnedUpdate(cfg, m, h, a)
+    assert rule.net.spec.correction == "orthogonal"
+    mean, cov, costs = problem(b, m, h, a, seed=14)
+    costs = costs / 10.0
+    samples = torch.randn(b, m, h, a, generator=torch.Generator().manual_seed(15))
+    ref = MPPIUpdate(MPPIConfig(temperature=0.5), m, h, a).update(mean, cov, costs, samples)
+    torch.testing.assert_close(rule.update(mean, cov, costs, samples).mean, ref.mean)
+    net, d = rule.net, h * a
+    scale = torch.linspace(0.5, 2.0, d)
+    with torch.no_grad():
+        net.mean_scale.copy_(scale)
+        net.mlp[-1].weight.zero_()
+        net.mlp[-1].bias.zero_()
+        net.mlp[-1].bias[:d] = torch.linspace(-1.0, 1.0, d)  # proposal 1 (scores tie: it acts)
+    step = ((rule.update(mean, cov, costs, samples).mean - mean).reshape(b, -1)) / scale
+    mppi_step = (ref.mean - mean).reshape(b, -1) / scale
+    torch.testing.assert_close((step * mppi_step).sum(-1), mppi_step.pow(2).sum(-1))
+    assert (step.norm(dim=-1) >= mppi_step.norm(dim=-1) * (1 - 1e-6)).all()
+    assert not torch.allclose(step, mppi_step)  # the sideways part is there
+    if modes > 1:
+        return
+    # The correction equal to the expert's step (one row at a time, through the bias).
+    target = mean + torch.randn(b, h, a, generator=torch.Generator().manual_seed(16))
+    for row in range(b):
+        expert = (target[row] - mean[row]).reshape(-1) / scale
+        with torch.no_grad():
+            net.mlp[-1].bias.copy_(expert)
+        new = rule.update(
+            mean[row : row + 1], cov[:1], costs[row : row + 1], samples[row : row + 1]
+        )
+        m_row = mppi_step[row]
+        perp = orthogonal_part(expert, m_row)
+        want = (m_row @ expert + perp.pow(2).sum()) / expert.pow(2).sum()
+        got = step_gain(new.mean, mean[row : row + 1], target[row : row + 1], scale)
+        assert float(got) == pytest.approx(float(want), rel=1e-5)
+        assert (
+            float(got)
+            >= float(
+                step_gain(
+                    ref.mean[row : row + 1], mean[row : row + 1], target[row : row + 1], scale
+                )
+            )
+            - 1e-6
+        )
+
+
+def test_correction_option_is_checked():
+    with pytest.raises(ConfigError, match="'free', 'orthogonal'"):
+        LearnedConfig(correction="sideways")
+    with pytest.raises(ConfigError, match="only learned_residual"):
+        LearnedUpdate(LearnedConfig(hidden=8, correction="orthogonal"), 4, 5, 2)
+
+
 def test_residual_has_no_learned_covariance():
     with pytest.raises(ConfigError, match="learn_cov"):
         ResidualLearnedUpdate(LearnedConfig(hidden=8, learn_cov=True), 4, 5, 2)
@@ -358,8 +441,6 @@ def test_step_scale_multiplies_the_step_from_the_shifted_mean():
 def test_step_gain_identities():
     """step_gain: the expert's own step 1, keeping the mean 0, half the step 0.5, and a
     component orthogonal to every expert step changes nothing; per-entry units apply."""
-    from l2o.updates.learned import step_gain
-
     g = torch.Generator().manual_seed(3)
     mean, target = torch.randn(5, 4, 2, generator=g), torch.randn(5, 4, 2, generator=g)
     expert = target - mean

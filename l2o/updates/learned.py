@@ -33,6 +33,11 @@ Plugins:
   Franka Obstacles the candidate nearest the expert is mostly the shifted mean, so the
   chooser learns to keep its plan and stalls (README, session 11).
 
+``learned_residual`` with ``correction: orthogonal`` keeps all of MPPI's step and learns
+only a part orthogonal to it (:func:`orthogonal_part`): a squared-error fit of the free
+correction, from inputs that predict the expert only in part, learns to shorten MPPI's
+step, and with it to take less of the expert's step than MPPI does.
+
 ``learned_residual`` with ``modes`` = K > 1 proposes K corrections with a score each and
 acts on the best-scored one, trained winner-takes-all: another way to commit to one of
 the expert's possible choices, which keeps MPPI as its untrained rule.
@@ -76,6 +81,7 @@ RELAXED_WTA = 0.05
 CostInput = Literal["costs", "weights"]
 CostNorm = Literal["dataset", "relative", "minmax"]
 Prior = Literal["none", "mppi", "choice"]
+Correction = Literal["free", "orthogonal"]
 
 
 @dataclass
@@ -118,6 +124,11 @@ class NetSpec:
     """K proposals of the "mppi" prior's correction, each with a score; the rule acts on
     the best-scored one and is trained winner-takes-all (K = 1: one correction, squared
     error)."""
+    correction: Correction = "free"
+    """The "mppi" prior's correction: "free" (any vector), or "orthogonal": its component
+    along MPPI's own step (prior - shifted mean, in the standardised units of the loss)
+    is removed row by row, so the rule takes all of MPPI's step and adds only a sideways
+    part; it cannot shorten or cancel MPPI's step (see :func:`orthogonal_part`)."""
     min_cov: float = 1e-6
     """Floor on a learned covariance."""
 
@@ -331,11 +342,12 @@ class UpdateNet(nn.Module):
             if prior is None:
                 raise ValueError("this network corrects MPPI's step: pass prior (B, H, A)")
             if self.spec.modes > 1:
-                proposals, scores = self._proposals(out, prior)
+                proposals, scores = self._proposals(out, prior, mean)
                 pick = scores.argmax(-1)
                 return proposals[torch.arange(pick.shape[0], device=pick.device), pick], cov
             # The correction in the mean's standardised units (no offset: zero is MPPI).
-            return prior + (chunks[0] * self.mean_scale).reshape(shape), cov
+            correction = self._constrain(chunks[0], mean, prior)
+            return prior + (correction * self.mean_scale).reshape(shape), cov
         # Proposals live in standardised units: denormalise with the input statistics so
         # the network's output scale matches its inputs' at initialisation.
         h_mu = (chunks[0] * self.mean_scale + self.mean_loc).reshape(shape)
@@ -371,15 +383,27 @@ class UpdateNet(nn.Module):
             prior = self.prior_mean(costs, candidates)
         return self(mean, cov, costs, candidates[:, -k:] if k else None, prior=prior)
 
-    def _proposals(self, out: torch.Tensor, prior: torch.Tensor):
+    def _proposals(self, out: torch.Tensor, prior: torch.Tensor, mean: torch.Tensor):
         """The K proposals (B, K, H, A) = prior + correction_k and their scores (B, K),
-        from the MLP's raw output (B, K * (D + 1))."""
+        from the MLP's raw output (B, K * (D + 1)) and the shifted mean (B, H, A)."""
         b, k = out.shape[0], self.spec.modes
         d = self.spec.horizon * self.spec.action_dim
-        corrections = (out[:, : k * d].reshape(b, k, d) * self.mean_scale).reshape(
-            b, k, *prior.shape[1:]
-        )
+        corrections = self._constrain(out[:, : k * d].reshape(b, k, d), mean, prior)
+        corrections = (corrections * self.mean_scale).reshape(b, k, *prior.shape[1:])
         return prior[:, None] + corrections, out[:, k * d :]
+
+    def _constrain(
+        self, correction: torch.Tensor, mean: torch.Tensor, prior: torch.Tensor
+    ) -> torch.Tensor:
+        """The "mppi" prior's correction (B, D) or (B, K, D) in standardised units, as the
+        spec's ``correction`` allows it; mean, prior (B, H, A)."""
+        if self.spec.correction == "free":
+            return correction
+        b = mean.shape[0]
+        mppi_step = (prior - mean).reshape(b, -1) / self.mean_scale
+        if correction.dim() == 3:
+            mppi_step = mppi_step[:, None]
+        return orthogonal_part(correction, mppi_step)
 
     def row_loss(
         self,
@@ -406,7 +430,7 @@ class UpdateNet(nn.Module):
             return self.choice_loss(self.choice_scores(mean, cov, costs, sequences), prior)
         if self.spec.modes > 1:
             out = self.mlp(self.inputs(mean, cov, costs, sequences))
-            proposals, scores = self._proposals(out, prior)
+            proposals, scores = self._proposals(out, prior, mean)
             b, k = scores.shape
             diff = (proposals - target_mean[:, None]).reshape(b, k, -1) / self.mean_scale
             err = diff.pow(2).mean(-1)  # (B, K)
@@ -433,6 +457,24 @@ class UpdateNet(nn.Module):
             lt = target_cov.clamp_min(self.spec.min_cov).log().reshape(b, -1)
             err = err + ((lc - lt) / self.logcov_scale).pow(2).mean(-1)
         return err
+
+
+def orthogonal_part(vector: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
+    """``vector`` minus its projection on ``direction``, over the last dimension:
+    v - (<v, d> / |d|^2) d; a zero direction leaves v unchanged. Shapes (..., D),
+    broadcast against each other.
+
+    Why a correction of MPPI's step is made orthogonal to it: with inputs that predict
+    the expert's step e only in part, a squared-error fit of the free correction learns
+    to shorten MPPI's step m (on Franka Obstacles at 32-64 samples the corrected step
+    takes less of e than m alone, README session 12). A correction c orthogonal to m
+    cannot: the rule's step is m + c with <m + c, m> = |m|^2, and the loss-optimal c,
+    the orthogonal part of E[e | inputs], adds |P E[e | inputs]|^2 >= 0 to <step, E[e]>,
+    so on the training distribution the gain is at least MPPI's.
+    """
+    dd = direction.pow(2).sum(-1, keepdim=True)
+    coef = (vector * direction).sum(-1, keepdim=True) / dd.clamp_min(1e-12)
+    return vector - torch.where(dd > 0, coef, torch.zeros_like(coef)) * direction
 
 
 def step_gain(
@@ -568,7 +610,19 @@ class LearnedConfig:
     lowered closed-loop success (30 vs 41 % of 100 validation episodes): a dial to
     test that, not a fix. Not stored in checkpoints."""
 
+    correction: Correction = "free"
+    """``learned_residual`` only: "free" lets the learned correction be any vector;
+    "orthogonal" removes its component along MPPI's own step (in the loss's
+    standardised units), so the rule always takes all of MPPI's step and the fit cannot
+    shrink it (the free fit does on Franka Obstacles at 32-64 samples: its step takes
+    less of the expert's than MPPI's does). An architecture field: a checkpoint brings
+    its own."""
+
     def __post_init__(self):
+        if self.correction not in ("free", "orthogonal"):
+            raise ConfigError(
+                f"correction must be one of 'free', 'orthogonal', got {self.correction!r}"
+            )
         if self.step_scale <= 0:
             raise ConfigError(f"step_scale must be > 0, got {self.step_scale}")
         if self.modes < 1:
@@ -612,6 +666,11 @@ class LearnedUpdate(UpdateRule):
                 f"{self.plugin}: learn_cov must be false (its step, from the candidates, "
                 "is mean-only); use learned or learned_plain to learn the covariance"
             )
+        if config.correction != "free" and self.prior != "mppi":
+            raise ConfigError(
+                f"{self.plugin}: correction = {config.correction!r} constrains the "
+                "correction of MPPI's step; only learned_residual has one (use 'free')"
+            )
         if config.checkpoint is None:
             spec = NetSpec(
                 horizon=horizon,
@@ -627,6 +686,7 @@ class LearnedUpdate(UpdateRule):
                 temperature=config.temperature,
                 prior=self.prior,
                 modes=config.modes,
+                correction=config.correction,
             )
             self.net = UpdateNet(spec)
             self.checkpoint_path: Path | None = None
