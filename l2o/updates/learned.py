@@ -615,8 +615,11 @@ class LearnedConfig:
     "orthogonal" removes its component along MPPI's own step (in the loss's
     standardised units), so the rule always takes all of MPPI's step and the fit cannot
     shrink it (the free fit does on Franka Obstacles at 32-64 samples: its step takes
-    less of the expert's than MPPI's does). An architecture field: a checkpoint brings
-    its own."""
+    less of the expert's than MPPI's does). Measured there (behaviour cloning on 64
+    episodes): on 150 test episodes 35.33 / 52.67 / 54.00 % at 16 / 32 / 64 samples,
+    tuned MPPI 22.67 / 52.67 / 56.00 %; on 100 validation episodes at 32 and 64 the free
+    correction scored 5-7 points below the orthogonal one (README, session 13). An architecture field: a checkpoint
+    brings its own."""
 
     def __post_init__(self):
         if self.correction not in ("free", "orthogonal"):
