@@ -319,9 +319,31 @@ def test_orthogonal_correction_keeps_all_of_mppis_step(modes):
         )
 
 
+@pytest.mark.parametrize("decay", [1.0, 0.8, 0.5])
+def test_loss_decay_weights_the_horizon_steps(decay):
+    """loss_decay d: an error of 1 on every entry of step t alone costs
+    d^t (1 - d) / (1 - d^H) (1 / H at d = 1), the closed form of the weights normalised to
+    mean 1; an error on every entry costs 1 whatever d; older checkpoints (no stored
+    weights) load."""
+    h, a = 6, 2
+    net = UpdateNet(NetSpec(h, a, 4, hidden=8, loss_decay=decay))
+    cov = torch.ones(1, h, a)
+    for t in (0, 3):
+        target = torch.zeros(1, h, a)
+        target[0, t] = 1.0
+        want = 1.0 / h if decay == 1.0 else decay**t * (1 - decay) / (1 - decay**h)
+        got = net.target_loss(torch.zeros(1, h, a), cov, target, cov)
+        assert float(got) == pytest.approx(want, rel=1e-6)
+    everywhere = net.target_loss(torch.zeros(1, h, a), cov, torch.ones(1, h, a), cov)
+    assert float(everywhere) == pytest.approx(1.0, rel=1e-6)
+    assert "loss_weights" not in net.state_dict()
+
+
 def test_correction_option_is_checked():
     with pytest.raises(ConfigError, match="'free', 'orthogonal'"):
         LearnedConfig(correction="sideways")
+    with pytest.raises(ConfigError, match="loss_decay must be"):
+        LearnedConfig(loss_decay=0.0)
     with pytest.raises(ConfigError, match="only learned_residual"):
         LearnedUpdate(LearnedConfig(hidden=8, correction="orthogonal"), 4, 5, 2)
 

@@ -129,6 +129,10 @@ class NetSpec:
     along MPPI's own step (prior - shifted mean, in the standardised units of the loss)
     is removed row by row, so the rule takes all of MPPI's step and adds only a sideways
     part; it cannot shorten or cancel MPPI's step (see :func:`orthogonal_part`)."""
+    loss_decay: float = 1.0
+    """Weight of horizon step t in the mean's squared error: ``loss_decay ** t``,
+    normalised to mean 1 over the horizon (1: every step alike, the paper's loss; below
+    1: the first actions, the executed one first, count more)."""
     min_cov: float = 1e-6
     """Floor on a learned covariance."""
 
@@ -183,9 +187,19 @@ class UpdateNet(nn.Module):
         if spec.prior == "choice":
             # log s: the weight of the scaled costs in the scores, 1 / temperature at first.
             self.log_cost_scale = nn.Parameter(torch.tensor(-math.log(spec.temperature)))
+        # Not persistent: a function of the spec, so older checkpoints load unchanged.
+        self.register_buffer("loss_weights", self.horizon_weights(spec), persistent=False)
         for name, size in (("mean", d), ("logcov", d), ("cost", 1), ("level", 1)):
             self.register_buffer(f"{name}_loc", torch.zeros(size))
             self.register_buffer(f"{name}_scale", torch.ones(size))
+
+    @staticmethod
+    def horizon_weights(spec: NetSpec) -> torch.Tensor:
+        """Per-entry weights (H * A,) of the mean's squared error: ``loss_decay ** t`` for
+        each of step t's A entries, normalised to mean 1."""
+        steps = spec.loss_decay ** torch.arange(spec.horizon, dtype=torch.float64)
+        steps = steps / steps.mean()
+        return steps.repeat_interleave(spec.action_dim).float()
 
     # -- inputs -------------------------------------------------------------------------
     def cost_features(self, costs: torch.Tensor) -> torch.Tensor:
@@ -433,7 +447,7 @@ class UpdateNet(nn.Module):
             proposals, scores = self._proposals(out, prior, mean)
             b, k = scores.shape
             diff = (proposals - target_mean[:, None]).reshape(b, k, -1) / self.mean_scale
-            err = diff.pow(2).mean(-1)  # (B, K)
+            err = (diff.pow(2) * self.loss_weights).mean(-1)  # (B, K)
             best = err.detach().argmin(-1)
             nearest = err.gather(1, best[:, None])[:, 0]
             others = (err.sum(-1) - nearest) / max(k - 1, 1)
@@ -449,9 +463,11 @@ class UpdateNet(nn.Module):
         target_cov: torch.Tensor,
     ) -> torch.Tensor:
         """Per-row imitation loss (B,): squared error of the means in standardised units
-        (plus that of the log-covariances when the covariance is learned)."""
+        (plus that of the log-covariances when the covariance is learned); each horizon
+        step weighted by :meth:`horizon_weights`."""
         b = mean.shape[0]
-        err = ((mean - target_mean).reshape(b, -1) / self.mean_scale).pow(2).mean(-1)
+        diff = (mean - target_mean).reshape(b, -1) / self.mean_scale
+        err = (diff.pow(2) * self.loss_weights).mean(-1)
         if self.spec.learn_cov:
             lc = cov.clamp_min(self.spec.min_cov).log().reshape(b, -1)
             lt = target_cov.clamp_min(self.spec.min_cov).log().reshape(b, -1)
@@ -621,7 +637,15 @@ class LearnedConfig:
     correction scored 5-7 points below the orthogonal one (README, session 13). An architecture field: a checkpoint
     brings its own."""
 
+    loss_decay: float = 1.0
+    """Training loss only: weight ``loss_decay ** t`` on horizon step t of the mean's
+    squared error (normalised to mean 1; 1: every step alike, the paper's loss). Below 1
+    the fit spends its capacity on the first actions, the executed one first. An
+    architecture field: a checkpoint brings its own."""
+
     def __post_init__(self):
+        if not 0.0 < self.loss_decay <= 1.0:
+            raise ConfigError(f"loss_decay must be in (0, 1], got {self.loss_decay}")
         if self.correction not in ("free", "orthogonal"):
             raise ConfigError(
                 f"correction must be one of 'free', 'orthogonal', got {self.correction!r}"
@@ -690,6 +714,7 @@ class LearnedUpdate(UpdateRule):
                 prior=self.prior,
                 modes=config.modes,
                 correction=config.correction,
+                loss_decay=config.loss_decay,
             )
             self.net = UpdateNet(spec)
             self.checkpoint_path: Path | None = None
