@@ -640,8 +640,10 @@ class LearnedConfig:
     loss_decay: float = 1.0
     """Training loss only: weight ``loss_decay ** t`` on horizon step t of the mean's
     squared error (normalised to mean 1; 1: every step alike, the paper's loss). Below 1
-    the fit spends its capacity on the first actions, the executed one first. An
-    architecture field: a checkpoint brings its own."""
+    the fit spends its capacity on the first actions, the executed one first. Measured
+    on Franka Obstacles (orthogonal correction, behaviour cloning, 100 validation
+    episodes): d = 0.8 solved 51 / 54 % at 32 / 64 samples against 48 / 59 % at d = 1,
+    no lift (README, session 13). An architecture field: a checkpoint brings its own."""
 
     def __post_init__(self):
         if not 0.0 < self.loss_decay <= 1.0:
