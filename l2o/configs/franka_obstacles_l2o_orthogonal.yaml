@@ -12,7 +12,9 @@
 # bootstrap and one copy per M): on the 150 test episodes, CPU, 35.33 % at 16 (tuned MPPI
 # 22.67, p 0.003), 52.67 % at 32 (MPPI 52.67, 8 / 8 discordant), 54.00 % at 64 (MPPI
 # 56.00, p 0.63; on 300 test episodes 55.67 vs 55.33, 15 / 14 discordant; at 32 on 300:
-# 54.00 vs 49.67, p 0.06). At or above tuned MPPI at 16-64; beyond chance only at 16. Twice the bootstrap, four proposals or two DAgger iterations did not lift
+# 54.00 vs 49.67, p 0.06). Training seeds 1 / 2 (train.seed): 300 episodes 59.33 / 56.33 % at
+# 64, 56.00 / 57.33 % at 32 (p 0.003 / 6e-4); 150 episodes 37.33 / 18.67 % at 16 (seed 2
+# below MPPI, 15 collisions). Twice the bootstrap, four proposals or two DAgger iterations did not lift
 # 64 on the validation episodes (README, "A correction that cannot shorten MPPI's step").
 #
 #   l2o --threads 1 train franka_obstacles_l2o_orthogonal          # ~15 min bootstrap + ~3 min per M, one core
