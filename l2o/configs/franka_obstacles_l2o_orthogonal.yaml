@@ -14,7 +14,9 @@
 # 56.00, p 0.63; on 300 test episodes 55.67 vs 55.33, 15 / 14 discordant; at 32 on 300:
 # 54.00 vs 49.67, p 0.06). Training seeds 1 / 2 (train.seed): 300 episodes 59.33 / 56.33 % at
 # 64, 56.00 / 57.33 % at 32 (p 0.003 / 6e-4); 150 episodes 37.33 / 18.67 % at 16 (seed 2
-# below MPPI, 15 collisions). Twice the bootstrap, four proposals or two DAgger iterations did not lift
+# below MPPI, 15 collisions). At the paper's scale on an H100 (franka_obstacles_l2o_residual_std02_gpu
+# with train.learner.correction=orthogonal: 512 bootstrap episodes, width 4096, DAgger):
+# 150 test episodes 56.67 / 58.00 / 29.33 % at 64 / 32 / 16 vs MPPI 54.67 / 52.00 / 21.33. Twice the bootstrap, four proposals or two DAgger iterations did not lift
 # 64 on the validation episodes (README, "A correction that cannot shorten MPPI's step").
 #
 #   l2o --threads 1 train franka_obstacles_l2o_orthogonal          # ~15 min bootstrap + ~3 min per M, one core
