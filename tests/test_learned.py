@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDict
 
 from l2o.api import build_controller
-from l2o.config import ConfigError
+from l2o.config import ConfigError, build
 from l2o.updates.learned import (
     RELAXED_WTA,
     ChoiceLearnedUpdate,
@@ -340,8 +340,11 @@ def test_loss_decay_weights_the_horizon_steps(decay):
 
 
 def test_correction_option_is_checked():
-    with pytest.raises(ConfigError, match="'free', 'orthogonal'"):
-        LearnedConfig(correction="sideways")
+    # The value is checked where every Literal field of a config is (l2o.config.build).
+    with pytest.raises(
+        ConfigError, match="'sideways' is not valid; choose one of 'free', 'orthogonal'"
+    ):
+        build(LearnedConfig, {"correction": "sideways"}, "update.")
     with pytest.raises(ConfigError, match="loss_decay must be"):
         LearnedConfig(loss_decay=0.0)
     with pytest.raises(ConfigError, match="only learned_residual"):

@@ -634,8 +634,8 @@ class LearnedConfig:
     less of the expert's than MPPI's does). Measured there (behaviour cloning on 64
     episodes): on 150 test episodes 35.33 / 52.67 / 54.00 % at 16 / 32 / 64 samples,
     tuned MPPI 22.67 / 52.67 / 56.00 %; on 100 validation episodes at 32 and 64 the free
-    correction scored 5-7 points below the orthogonal one (README, session 13). An architecture field: a checkpoint
-    brings its own."""
+    correction scored 5-7 points below the orthogonal one (README, session 13). An
+    architecture field: a checkpoint brings its own."""
 
     loss_decay: float = 1.0
     """Training loss only: weight ``loss_decay ** t`` on horizon step t of the mean's
@@ -648,10 +648,6 @@ class LearnedConfig:
     def __post_init__(self):
         if not 0.0 < self.loss_decay <= 1.0:
             raise ConfigError(f"loss_decay must be in (0, 1], got {self.loss_decay}")
-        if self.correction not in ("free", "orthogonal"):
-            raise ConfigError(
-                f"correction must be one of 'free', 'orthogonal', got {self.correction!r}"
-            )
         if self.step_scale <= 0:
             raise ConfigError(f"step_scale must be > 0, got {self.step_scale}")
         if self.modes < 1:
