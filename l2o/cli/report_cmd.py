@@ -1,4 +1,4 @@
-"""``l2o report {table,table2,compare} RESULTS...``: tables from ``l2o eval`` JSONs (or folders).
+"""``l2o report {table,table2,compare,seeds} RESULTS...``: tables from ``l2o eval`` JSONs (or folders).
 
 * ``table``: success rate and time per step per sample count (the paper's Table 1), and
   with ``--plot`` success against the sample count.
@@ -8,6 +8,9 @@
 * ``compare``: the learned method against the baseline on the same episodes, per sample
   count: Wilson intervals, discordant episodes and the exact McNemar p-value
   (:mod:`l2o.eval.significance`).
+* ``seeds``: several training seeds of a learned method against one baseline, per sample
+  count: each seed's paired comparison, the mean / min / max over seeds and how many are
+  above the baseline (:mod:`l2o.eval.seeds`), with ``--plot`` a figure of it.
 
 ``--learned`` and ``--baseline`` name a method of the merged results, or ``METHOD@K``, the
 rows of METHOD from the K-th results file: ``l2o report compare cpu_eval gpu_eval --learned
@@ -84,6 +87,37 @@ def add_parser(sub) -> None:
         "--out", help="Markdown output (default: compare_<learned>_vs_<baseline>.md beside it)"
     )
     cmp.set_defaults(func=run_compare)
+    sd = kinds.add_parser(
+        "seeds", help="several training seeds against one baseline: per-seed McNemar, mean, min"
+    )
+    sd.add_argument(
+        "--baseline-results",
+        nargs="+",
+        required=True,
+        metavar="RESULTS",
+        help="evals holding the baseline's rows (several: merged, e.g. one per N)",
+    )
+    sd.add_argument(
+        "--seed",
+        nargs="+",
+        action="append",
+        required=True,
+        metavar="RESULTS",
+        dest="seeds",
+        help="one training seed's evals of the learned method; repeat once per seed",
+    )
+    sd.add_argument("--learned", default="l2o", help="the learned method (default l2o)")
+    sd.add_argument("--baseline", default="mppi", help="the baseline method (default mppi)")
+    sd.add_argument("--labels", help="comma-separated seed labels (default seed 0, seed 1, ...)")
+    sd.add_argument(
+        "--alpha", type=float, default=0.05, help="McNemar level for 'beyond chance' (0.05)"
+    )
+    sd.add_argument(
+        "--out",
+        help="Markdown output (default: seeds_<learned>_vs_<baseline>.md beside the baseline)",
+    )
+    sd.add_argument("--plot", help="write success vs samples, one dot per seed (PNG), here")
+    sd.set_defaults(func=run_seeds)
 
 
 def _write_beside(results: dict, args, stem: str, text: str) -> int:
@@ -137,3 +171,29 @@ def run_compare(args) -> int:
         results, args.learned, args.baseline, args.command_line, args.confidence
     )
     return _write_beside(results, args, "compare", text)
+
+
+def run_seeds(args) -> int:
+    from l2o.config import ConfigError
+    from l2o.eval.seeds import plot_seeds, provenance, seed_table, seeds_markdown
+    from l2o.eval.table2 import load_results
+
+    if not 0 < args.alpha < 1:
+        raise ConfigError(f"--alpha must be in (0, 1), got {args.alpha}")
+    labels = args.labels.split(",") if args.labels else None
+    if labels is not None and len(labels) != len(args.seeds):
+        raise ConfigError(
+            f"--labels names {len(labels)} seeds, but --seed was given {len(args.seeds)} times"
+        )
+    rows = seed_table(args.baseline_results, args.seeds, args.learned, args.baseline, args.alpha)
+    source = provenance([*args.baseline_results, *(p for seed in args.seeds for p in seed)])
+    text = seeds_markdown(
+        rows, args.learned, args.baseline, labels, args.alpha, args.command_line, source
+    )
+    base = load_results(args.baseline_results[0])
+    if args.plot:
+        every = all(r["ran"] == len(args.seeds) for r in rows)
+        counted = f"{'' if every else 'up to '}{len(args.seeds)} training seeds"
+        title = f"{base.get('task_version', '?')} ({base.get('split', '?')}), {counted}"
+        print(f"wrote {plot_seeds(rows, args.plot, args.learned, args.baseline, title)}")
+    return _write_beside(base, args, "seeds", text)

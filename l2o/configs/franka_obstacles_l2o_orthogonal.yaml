@@ -16,8 +16,15 @@
 # 64, 56.00 / 57.33 % at 32 (p 0.003 / 6e-4); 150 episodes 37.33 / 18.67 % at 16 (seed 2
 # below MPPI, 15 collisions). At the paper's scale on an H100 (franka_obstacles_l2o_residual_std02_gpu
 # with train.learner.correction=orthogonal: 512 bootstrap episodes, width 4096, DAgger):
-# 150 test episodes 56.67 / 58.00 / 29.33 % at 64 / 32 / 16 vs MPPI 54.67 / 52.00 / 21.33. Twice the bootstrap, four proposals or two DAgger iterations did not lift
-# 64 on the validation episodes (README, "A correction that cannot shorten MPPI's step").
+# 150 test episodes 56.67 / 58.00 / 29.33 % at 64 / 32 / 16 vs MPPI 54.67 / 52.00 / 21.33.
+# Twice the bootstrap, four proposals or two DAgger iterations did not lift 64 on the
+# validation episodes (README, "A correction that cannot shorten MPPI's step").
+# Session 14, seeds 3 / 4: 59.67 / 57.33 % at 64, 54.33 / 54.33 % at 32 (300 episodes),
+# 34.67 / 33.33 % at 16 (150); over the five seeds 57.67 / 55.20 / 31.87 % at 64 / 32 / 16,
+# every seed above MPPI at 32 and 64, four of five at 16. Seed 2's weak 16-sample learner
+# is also the worst on the 100 validation episodes (9 % vs 18-32 %, MPPI 21 %), so keep
+# the validation-best of a few seeds (`l2o eval ... eval.split=validation`; README,
+# "Five training seeds"). 128 / 256: franka_obstacles_l2o_orthogonal_std03.yaml.
 #
 #   l2o --threads 1 train franka_obstacles_l2o_orthogonal          # ~15 min bootstrap + ~3 min per M, one core
 #   l2o --threads 1 eval franka_obstacles_l2o_orthogonal --samples 64,32,16 eval.episodes=150
