@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from eval_rows import eval_row
 
 from l2o.cli import main
 from l2o.config import ConfigError
@@ -14,16 +15,7 @@ from l2o.eval.significance import mcnemar_exact
 T, F = True, False
 
 
-def _row(method, n, success):
-    return {
-        "method": method,
-        "num_samples": n,
-        "success_rate": sum(success) / len(success),
-        "successes": sum(success),
-        "episodes": len(success),
-        "step_time_ms": 1.0,
-        "success_per_episode": success,
-    }
+_row = eval_row
 
 
 def _write(folder, rows, seed=7):

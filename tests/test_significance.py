@@ -7,6 +7,7 @@ import math
 from statistics import NormalDist
 
 import pytest
+from eval_rows import eval_row
 
 from l2o.cli import main
 from l2o.config import ConfigError
@@ -44,16 +45,7 @@ def test_mcnemar_is_the_exact_binomial_tail(a, b):
     assert mcnemar_exact(0, 0) == 1.0
 
 
-def _row(method, n, success):
-    return {
-        "method": method,
-        "num_samples": n,
-        "success_rate": sum(success) / len(success),
-        "successes": sum(success),
-        "episodes": len(success),
-        "step_time_ms": 1.0,
-        "success_per_episode": success,
-    }
+_row = eval_row
 
 
 def _results():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from eval_rows import eval_row
 
 from l2o.cli import main
 from l2o.config import ConfigError
@@ -12,15 +13,7 @@ from l2o.eval.table2 import table2_markdown, table2_rows
 
 
 def _row(method, n, lengths, jerks, success):
-    return {
-        "method": method,
-        "num_samples": n,
-        "success_rate": sum(success) / len(success),
-        "episodes": len(success),
-        "step_time_ms": 1.0,
-        "success_per_episode": success,
-        "metrics_per_episode": {"path_length": lengths, "jerk": jerks},
-    }
+    return eval_row(method, n, success, metrics_per_episode={"path_length": lengths, "jerk": jerks})
 
 
 def _results():
