@@ -102,7 +102,7 @@ def test_bad_inputs_name_the_file_and_the_fix(evals, tmp_path):
     with pytest.raises(ConfigError, match="no rows of method 'bc' \\(has l2o\\)"):
         seed_table(baseline, seeds, learned="bc")
     other = _write(tmp_path / "other", [_row("l2o", 8, [T] * 6)], seed=8)
-    with pytest.raises(ConfigError, match="seed = 8, but the baseline's .* has 7"):
+    with pytest.raises(ConfigError, match="other.*: seed = 8, but .*b8.* has 7; .*same episodes"):
         seed_table(baseline, [[other]])
     short = _write(tmp_path / "short", [_row("l2o", 8, [T, F])])
     with pytest.raises(ConfigError, match="short.*the same episodes"):

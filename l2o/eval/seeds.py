@@ -24,7 +24,7 @@ from typing import Any
 
 from l2o.config import ConfigError
 from l2o.eval.significance import paired_rows
-from l2o.eval.table2 import merge_results
+from l2o.eval.table2 import load_results, merge_results
 
 
 def _rows_of(paths: list[str | Path], method: str) -> dict[str, Any]:
@@ -62,16 +62,13 @@ def seed_table(
     """
     if not seed_paths:
         raise ConfigError("no seed results given (--seed RESULTS... once per training seed)")
+    # merge_results is the one check that every eval ran the same episodes (task version,
+    # split, seed); the rows are then taken per role below.
+    merge_results([*baseline_paths, *(p for paths in seed_paths for p in paths)])
     base = _rows_of(baseline_paths, baseline)
     per_seed = []
     for paths in seed_paths:
         own = _rows_of(paths, learned)
-        for key in ("task_version", "split", "seed"):
-            if own.get(key) != base.get(key):
-                raise ConfigError(
-                    f"{own['source']}: {key} = {own.get(key)!r}, but the baseline's "
-                    f"{base['source']} has {base.get(key)!r}; seeds and baseline must share episodes"
-                )
         pair = {**base, "rows": base["rows"] + own["rows"]}
         try:
             paired = paired_rows(pair, learned, baseline)
@@ -108,8 +105,6 @@ def seed_table(
 def provenance(paths: list[str | Path]) -> str:
     """One line naming the episodes (task, split, seed) and every machine and date of the
     evals behind a seed table."""
-    from l2o.eval.table2 import load_results
-
     loaded = [load_results(p) for p in paths]
     first = loaded[0]
     machines = sorted({str(r.get("machine", "?")) for r in loaded})
