@@ -316,3 +316,32 @@ def test_included_config_keeps_its_tuned_file(tmp_path):
     raw = load_config(user)
     assert Path(raw["eval"]["tuned"]) == CONFIG_DIR / "tuned" / "cartpole.yaml"
     assert raw["eval"]["episodes"] == 3
+
+
+def test_every_builtin_training_config_resolves_its_trainer_and_learner():
+    """A typo in a config's ``train`` section (a trainer or learner field) must fail here,
+    not minutes into a run: several of these configs only run on a GPU machine."""
+    from l2o.api import CONFIG_DIR
+    from l2o.component import resolve
+    from l2o.config import load_yaml
+
+    trained = []
+    for path in sorted(CONFIG_DIR.glob("*.yaml")):
+        raw = load_yaml(path)
+        if "include" not in raw and not isinstance(raw.get("task"), dict):
+            continue  # tuning results and other data files
+        config = experiment_config(str(path))
+        if config.train is None:
+            continue
+        _, train_cfg = resolve("trainers", config.train, f"{path.name}: train")
+        learner = getattr(train_cfg, "learner", None)
+        if learner is not None:
+            resolve("updates", learner, f"{path.name}: train.learner")
+        trained.append(path.stem)
+    assert {"franka_obstacles_l2o_orthogonal_gpu", "cartpole_l2o"} <= set(trained)
+    with pytest.raises(ConfigError, match="correction"):
+        bad = experiment_config(
+            "franka_obstacles_l2o_orthogonal_gpu", ["train.learner.correction=sideways"]
+        )
+        _, train_cfg = resolve("trainers", bad.train, "train")
+        resolve("updates", train_cfg.learner, "train.learner")

@@ -16,7 +16,10 @@
 # 256 samples 62.00 / 60.67 % in seeds 0 / 1 vs MPPI 63.33 (none beyond chance). The
 # correction adds little to MPPI's step here (step gain 1.13x / 1.04x MPPI's, against
 # 1.4-2.0x at 16-64). README, "Five training seeds, seed selection on validation, and
-# the recipe at 128 / 256 samples".
+# the recipe at 128 / 256 samples". At the paper's scale on a GPU the same rule IS above
+# MPPI at 128 and at or above it at 256 (session 15): franka_obstacles_l2o_orthogonal_gpu.yaml.
+# Session 15 also ran this config at M = 512 ('train.learner_samples=[512]'). The learner
+# there reads the expert's own candidates, its target is zero, and it stays MPPI.
 #
 #   l2o --threads 1 train franka_obstacles_l2o_orthogonal_std03       # ~11 min bootstrap + ~2-6 min per M, one core
 #   l2o --threads 1 eval franka_obstacles_l2o_orthogonal_std03 eval.episodes=150
