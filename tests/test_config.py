@@ -339,9 +339,9 @@ def test_every_builtin_training_config_resolves_its_trainer_and_learner():
             resolve("updates", learner, f"{path.name}: train.learner")
         trained.append(path.stem)
     assert {"franka_obstacles_l2o_orthogonal_gpu", "cartpole_l2o"} <= set(trained)
-    with pytest.raises(ConfigError, match="correction"):
-        bad = experiment_config(
-            "franka_obstacles_l2o_orthogonal_gpu", ["train.learner.correction=sideways"]
-        )
-        _, train_cfg = resolve("trainers", bad.train, "train")
+    bad = experiment_config(
+        "franka_obstacles_l2o_orthogonal_gpu", ["train.learner.correction=sideways"]
+    )
+    _, train_cfg = resolve("trainers", bad.train, "train")
+    with pytest.raises(ConfigError, match="correction: 'sideways'.*'free', 'orthogonal'"):
         resolve("updates", train_cfg.learner, "train.learner")
