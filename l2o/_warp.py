@@ -16,6 +16,9 @@ def init_warp():
     import warp as wp
 
     if os.environ.get("L2O_WARP_VERBOSE", "") not in ("1", "true"):
-        wp.config.log_level = wp.LOG_ERROR
+        wp.config.quiet = True
+        # Log levels arrived in later Warp releases than the floor pyproject allows.
+        if hasattr(wp, "LOG_ERROR"):
+            wp.config.log_level = wp.LOG_ERROR
     wp.init()
     return wp
