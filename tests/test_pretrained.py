@@ -19,6 +19,17 @@ from l2o.updates.learned import NetSpec, UpdateNet, save_checkpoint
 ROOT = Path(__file__).resolve().parents[1]
 #: The committed eval of the shipped Cartpole learner (150 test episodes, N = 8, 4, 2).
 RESULTS = ROOT / "results" / "cartpole" / "l2o_pretrained" / "eval.json"
+#: The committed eval of the shipped Franka Reacher learner (150 test episodes, N = 4).
+REACHER_RESULTS = ROOT / "results" / "franka_reacher" / "l2o_pretrained" / "eval.json"
+#: Each shipped learner: its sample counts, and words its model card must hold (task
+#: version, training command, committed results folder).
+SHIPPED = {
+    "cartpole_l2o": ([2, 4, 8], ("cartpole-v1", "train cartpole_l2o", "results/cartpole")),
+    "franka_reacher_l2o": (
+        [4],
+        ("franka_reacher-v2", "train franka_reacher_l2o", "results/franka_reacher"),
+    ),
+}
 
 
 def _torch_run(root: Path) -> Path:
@@ -79,28 +90,61 @@ def test_foreign_safetensors_and_unshipped_presets_are_refused(tmp_path, capsys)
     (tmp_path / "bad.safetensors").write_bytes(b"not a safetensors file")
     with pytest.raises(ConfigError, match="cannot read .* as safetensors"):
         ckpt.load(tmp_path / "bad.safetensors", "update", "update.checkpoint")
-    assert main(["eval", "franka_reacher_l2o", "--pretrained", "--no-progress"]) == 2
+    assert main(["eval", "cartpole_l2o", "--pretrained", "nosuch", "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert "--pretrained: no shipped learner for 'franka_reacher_l2o'; shipped: cartpole_l2o" in err
+    assert "--pretrained: no shipped learner for 'nosuch'; shipped: cartpole_l2o, " in err
     assert main(["eval", "cartpole", "--pretrained", "cartpole_l2o", "--no-progress"]) == 2
     assert "no eval.methods.l2o" in capsys.readouterr().err
 
 
-def test_the_shipped_learner_is_package_data_with_a_model_card():
-    assert pretrained.available() == ["cartpole_l2o"]
-    folder = pretrained.pretrained_dir("cartpole_l2o")
-    files = list(folder.iterdir())
-    assert sum(p.stat().st_size for p in files) < 60e6
+def test_the_shipped_learners_fit_the_package():
+    assert set(SHIPPED) <= set(pretrained.available())
+    files = [
+        p for name in pretrained.available() for p in pretrained.pretrained_dir(name).iterdir()
+    ]
+    assert sum(p.stat().st_size for p in files) < 60e6  # every shipped learner together
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    assert '"pretrained/*/*"' in pyproject  # shipped in the wheel
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_the_shipped_learner_is_package_data_with_a_model_card(name):
+    counts, words = SHIPPED[name]
+    folder = pretrained.pretrained_dir(name)
     entries = yaml.safe_load((folder / "learned.yaml").read_text())["samples"]
-    assert sorted(entries) == [2, 4, 8]
+    assert sorted(entries) == counts
     for m, entry in entries.items():
         data = ckpt.load(folder / entry["config"]["update"]["checkpoint"], "update")
         assert data.get("learner_samples", m) == m
     card = (folder / "README.md").read_text()
-    for word in ("cartpole-v1", "l2o --threads 1 train cartpole_l2o", "results/cartpole"):
+    for word in words:
         assert word in card, word
-    pyproject = (ROOT / "pyproject.toml").read_text()
-    assert '"pretrained/*/*"' in pyproject  # shipped in the wheel
+
+
+def test_the_reacher_learner_is_the_presets_network():
+    """The shipped network is the one the preset's recipe builds: its spec is the preset's
+    learner (width, dropout, cost scaling) over the task's horizon and 7 joints, for 4
+    samples plus the shifted-mean and previous-best candidates, and its weights load."""
+    from l2o.api import experiment_config
+    from l2o.updates.learned import net_from_checkpoint
+
+    config = experiment_config("franka_reacher_l2o")
+    folder = pretrained.pretrained_dir("franka_reacher_l2o")
+    data = ckpt.load(folder / "M4.safetensors", "update")
+    learner = config.train["learner"]
+    meta = data["meta"]
+    assert (meta["hidden"], meta["dropout"], meta["cost_norm"]) == (
+        learner["hidden"],
+        learner["dropout"],
+        learner["cost_norm"],
+    )
+    assert (meta["horizon"], meta["action_dim"]) == (config.controller["horizon"], 7)
+    assert meta["num_samples"] == 4 + 2 and meta["gated"] and meta["sequence_inputs"] == 1
+    net_from_checkpoint(data)  # strict: every tensor of its spec, of its shape
+    built = UpdateNet(NetSpec(30, 7, 6, hidden=2048, cost_norm="minmax", sequence_inputs=1))
+    shapes = {k: tuple(t.shape) for k, t in built.state_dict().items()}
+    assert {k: tuple(t.shape) for k, t in data["model"].items()} == shapes
+    assert config.eval["methods"]["l2o"]["samples"] == [4]  # what --pretrained runs
 
 
 def test_pretrained_reproduces_the_committed_per_episode_flags(tmp_path):
