@@ -165,3 +165,20 @@ def test_pretrained_reproduces_the_committed_per_episode_flags(tmp_path):
     }
     got = {r["num_samples"]: r["success_per_episode"] for r in again["rows"]}
     assert got == expected
+
+
+def test_pretrained_reacher_reproduces_the_committed_flags_of_its_first_episodes(tmp_path):
+    """The shipped Franka Reacher learner, rerun on the first 22 of the committed eval's 150
+    test episodes (8 of them solved there), flag for flag. Unlike Cartpole's, its episodes
+    end alike in a batch of 22 (and of 12) as in the committed batch of 150."""
+    committed = json.loads(REACHER_RESULTS.read_text())
+    n = 22
+    out = tmp_path / "again"
+    args = ["eval", "franka_reacher_l2o", "--pretrained", "--methods", "l2o", "--no-progress"]
+    assert main([*args, f"eval.episodes={n}", "--out", str(out)]) == 0
+    again = json.loads((out / "eval.json").read_text())
+    assert again["pretrained"] == committed["pretrained"]  # the same files, by hash
+    expected = [r for r in committed["rows"] if r["method"] == "l2o"]
+    assert [r["num_samples"] for r in expected] == [4]
+    assert sum(expected[0]["success_per_episode"][:n]) == 8  # the check sees solved episodes
+    assert again["rows"][0]["success_per_episode"] == expected[0]["success_per_episode"][:n]

@@ -21,7 +21,12 @@ import pytest
 from l2o.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = ("README.md", "docs/results.md", "l2o/pretrained/cartpole_l2o/README.md")
+PAGES = (
+    "README.md",
+    "docs/results.md",
+    "l2o/pretrained/cartpole_l2o/README.md",
+    "l2o/pretrained/franka_reacher_l2o/README.md",
+)
 MARK = re.compile(r"^<!-- (l2o report .+?) -->$")
 
 
