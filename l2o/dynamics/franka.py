@@ -60,6 +60,10 @@ class FrankaConfig:
     """Last step of the STORM schedule, s."""
     cuda_graph: bool = True
     """On CUDA, capture the rollout kernel in a CUDA graph per input shape and replay it."""
+    rollout: Literal["serial", "horizon"] = "serial"
+    """Rollout kernels: one thread per sample walking the horizon, or one per (sample,
+    step) plus a sum over steps (:mod:`l2o.kernels.franka_warp_hpar`; same states, costs
+    equal up to float32 rounding)."""
 
     def __post_init__(self):
         if self.dt <= 0 or self.max_dt <= 0:
@@ -289,6 +293,12 @@ class FrankaDynamics(_FrankaBase):
         return out.to(actions.dtype)
 
     def _launch(self, state, actions, goal, goal_quat, params, states_out, cost_out, stream=None):
+        if self.config.rollout == "horizon":
+            from l2o.kernels.franka_warp_hpar import launch
+
+            return launch(
+                self, state, actions, goal, goal_quat, params, states_out, cost_out, stream
+            )
         import warp as wp
 
         device = actions.device
