@@ -2,56 +2,126 @@
 # Every GPU figure of docs/benchmarks.md in one run (< 8 minutes on one H100), on a bare
 # machine with torch: warp unpacked to /tmp/site (../shared/device/carry-warp.sh, as for
 # tools/gpu_franka.sh), the wheels in .whl/ (tensordict, torchrl and pytorch-mppi for the
-# Python there; pytorch-mppi's is pure Python), entry points from l2o_mpc.egg-info.
+# Python there; pytorch-mppi's is pure Python) and, for the Franka Obstacles task, .whlmj/
+# (mujoco), entry points from l2o_mpc.egg-info.
 # Writes $OUT/gpu_bench_log.txt and one JSON per benchmark under $OUT.
 #
-# What it prints, in order (each step has its own time limit):
-#   1. l2o bench franka --mode graph: the controller step as one CUDA graph (drop-in,
-#      without output copies, bare replay) against the eager step, B in {1, 128};
-#   2. l2o bench franka --profile on cuda: the eager step by stage;
-#   3. l2o bench franka --mode rollout and --mode controller: Warp against the torch
-#      reference (pytorch-kinematics, when installed there) on the GPU;
-#   4. l2o bench cartpole --device cuda: l2o against pytorch_mppi's MPPI_Batched (eager).
-# Env: REPS (default 50), SAMPLES (16,64,256,512,1024), BATCH (1,128).
+# What it runs, in order (each step has its own time limit, and every step's limit is cut
+# to what the whole run's BUDGET leaves, keeping TEST_S seconds for the tests at the end):
+#   1. l2o bench franka --mode graph at B = 1, N in 16..1024, with the serial rollout
+#      kernel and the horizon-parallel one (dynamics rollout: serial | horizon);
+#   2. --mode learned: the Franka Obstacles step (collision cost) with the learned_residual
+#      rule of the preset's shape at N = 16, p50 and p99, eager and as one CUDA graph, both
+#      rollouts; untrained (random initial weights) unless L2O_LEARNED_CHECKPOINT names a
+#      checkpoint;
+#   3. --mode graph at N = 512, B in {128, 1024, 2048}: batched state-steps/s, both rollouts;
+#   4. --mode rollout (the fused rollout + cost alone), both rollouts, B in {1, 128};
+#   5. --profile on cuda: the eager step by stage;
+#   6. --mode controller: Warp against the torch reference (pytorch-kinematics, when
+#      installed there) on the GPU;
+#   7. l2o bench cartpole --device cuda: l2o against pytorch_mppi's MPPI_Batched (eager);
+#   8. pytest -m gpu over the test files that hold CUDA tests.
+# Env: REPS (default 50), SAMPLES (16,32,64,128,256,512,1024), BUDGET (450 s), TEST_S (60 s),
+# L2O_LEARNED_CHECKPOINT (a learned_residual checkpoint for step 2), DEVICE (cuda).
+# DEVICE=cpu is a dry run of every step on this machine's CPU at small sizes (graph mode
+# needs CUDA: there the eager controller step stands in for it, and the learned step is
+# eager only), e.g. DEVICE=cpu REPS=2 SAMPLES=16 bash tools/gpu_bench.sh.
 set -uo pipefail
-export PYTHONUNBUFFERED=1
+export PYTHONUNBUFFERED=1 MUJOCO_GL=${MUJOCO_GL:-disable}
 OUT=${OUT:-runs/gpu}
+DEVICE=${DEVICE:-cuda}
 mkdir -p "$OUT"
 log=$OUT/gpu_bench_log.txt
-if ls .whl/*.whl >/dev/null 2>&1; then
-  python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
-    --target /tmp/site2 .whl/*.whl || exit 1
+begin=$(date +%s)
+budget=${BUDGET:-450}
+test_s=${TEST_S:-60}
+if [ "$DEVICE" = cuda ]; then
+  wheels=$(ls .whl/*.whl .whlmj/*.whl 2>/dev/null)
+  if [ -n "$wheels" ]; then
+    # shellcheck disable=SC2086
+    python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
+      --target /tmp/site2 $wheels || exit 1
+  fi
+  export PYTHONPATH=/tmp/site:/tmp/site2:$PWD
+  sizes_b=128,1024,2048 sizes_n=512 rollout_b=1,128 rollout_n=16,512 graph=graph
+  cart=(--samples 8,64,512,1024 --batch 1,30,128)
+  eager_reps=20
+else
+  export PYTHONPATH=$PWD${PYTHONPATH:+:$PYTHONPATH}
+  sizes_b=2 sizes_n=16 rollout_b=1,2 rollout_n=16 graph=controller
+  cart=(--samples 8 --batch 1)
+  eager_reps=${REPS:-20}
 fi
-export PYTHONPATH=/tmp/site:/tmp/site2:$PWD
 reps=${REPS:-50}
-samples=${SAMPLES:-16,64,256,512,1024}
-batch=${BATCH:-1,128}
+samples=${SAMPLES:-16,32,64,128,256,512,1024}
+learned_reps=$((reps * 20))
 filter='^Module\|^Warp\|Kernel cache\|/root/.cache\|CUDA Toolkit\|Devices:\|"cpu"\|"cuda:0"\|USDT'
 {
   date -u +"%Y-%m-%d %H:%M:%S UTC"
-  nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv
-  python3 -c "import torch, warp, tensordict, torchrl; print('torch', torch.__version__, 'warp', warp.config.version, 'tensordict', tensordict.__version__, 'torchrl', torchrl.__version__)" 2>&1 | tail -1
-  python3 -c "import pytorch_mppi; print('pytorch_mppi', getattr(pytorch_mppi, '__version__', 'present'))" 2>&1 | tail -1
+  if command -v nvidia-smi >/dev/null; then
+    nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv
+  else
+    echo "no nvidia-smi: $DEVICE, $(getconf _NPROCESSORS_ONLN) CPUs, load $(cut -d' ' -f1-3 /proc/loadavg)"
+  fi
+  python3 -c "
+import importlib
+for name in ('torch', 'warp', 'tensordict', 'torchrl', 'pytorch_mppi', 'pytorch_kinematics', 'mujoco'):
+    try:
+        m = importlib.import_module(name)
+        print(name, getattr(getattr(m, 'config', None), 'version', None) or getattr(m, '__version__', 'present'))
+    except ImportError as exc:
+        print(name, 'missing:', exc)
+" 2>&1 | grep -v "$filter"
 } 2>&1 | tee "$log"
-step() {  # step NAME SECONDS COMMAND...
+step() {  # step NAME SECONDS COMMAND...  (the limit is cut to what the budget leaves)
   local name=$1 limit=$2
   shift 2
+  local left=$((budget - test_s - ($(date +%s) - begin)))
+  [ "$limit" -le "$left" ] || limit=$left
+  if [ "$limit" -lt 10 ]; then
+    echo "== $name: skipped, ${left}s of the budget left" | tee -a "$log"
+    return
+  fi
   echo "== $name ($(date -u +%H:%M:%S) UTC, limit ${limit}s)" | tee -a "$log"
   timeout "$limit" "$@" 2>&1 | grep -v "$filter" | tee -a "$log"
   local rc=${PIPESTATUS[0]}
   [ "$rc" = 0 ] || echo "   ($name: exit status $rc)" | tee -a "$log"
 }
+# one process for both rollout kernels (imports and kernel builds once): "${both[@]}" ARGS...
+# JSON; ROLLOUT in the JSON path is replaced by the kernel's name
+both=(python3 -c '
+import sys
+from l2o.bench.franka import main
+*args, out = sys.argv[1:]
+codes = [main([*args, "--rollout", r, "--out", out.replace("ROLLOUT", r)]) for r in ("serial", "horizon")]
+sys.exit(max(codes))')
 # the torch reference needs pytorch-kinematics: without it, time the Warp side alone
 peer=""
-python3 -c "import pytorch_kinematics" 2>/dev/null || peer="--no-peer"
-franka=(python3 -m l2o.bench.franka --device cuda --samples "$samples" --batch "$batch")
-step "franka graph" 150 "${franka[@]}" --mode graph --reps "$reps" --out "$OUT/bench_gpu_graph.json"
-step "franka profile" 60 "${franka[@]}" --profile --samples 16,512 --reps "$reps" \
-  --out "$OUT/bench_gpu_profile.json"
-step "franka rollout" 60 "${franka[@]}" --mode rollout --reps "$reps" --peer-max 1000000 $peer \
-  --out "$OUT/bench_gpu_rollout.json"
-step "franka controller" 90 "${franka[@]}" --mode controller --reps 20 --peer-max 70000 $peer \
+grep -q '^pytorch_kinematics missing' "$log" && peer="--no-peer"
+franka=(--device "$DEVICE")
+ckpt=()
+[ -n "${L2O_LEARNED_CHECKPOINT:-}" ] && ckpt=(--checkpoint "$L2O_LEARNED_CHECKPOINT")
+step "franka $graph, B=1, serial and horizon rollouts" 120 "${both[@]}" "${franka[@]}" --mode "$graph" \
+  --samples "$samples" --batch 1 --reps "$reps" --no-peer "$OUT/bench_gpu_graph_ROLLOUT.json"
+step "franka obstacles learned step, N=16, serial and horizon rollouts" 75 "${both[@]}" "${franka[@]}" \
+  --mode learned --samples 16 --batch 1 --reps "$learned_reps" "${ckpt[@]}" \
+  "$OUT/bench_gpu_learned_ROLLOUT.json"
+step "franka $graph throughput, N=$sizes_n, B=$sizes_b, serial and horizon rollouts" 100 "${both[@]}" \
+  "${franka[@]}" --mode "$graph" --samples "$sizes_n" --batch "$sizes_b" --reps "$reps" \
+  --no-peer "$OUT/bench_gpu_throughput_ROLLOUT.json"
+step "franka rollout, serial and horizon" 50 "${both[@]}" "${franka[@]}" --mode rollout \
+  --samples "$rollout_n" --batch "$rollout_b" --reps "$reps" --no-peer \
+  "$OUT/bench_gpu_rollout_ROLLOUT.json"
+step "franka profile" 40 python3 -m l2o.bench.franka "${franka[@]}" --profile \
+  --samples "$rollout_n" --batch "$rollout_b" --reps "$reps" --out "$OUT/bench_gpu_profile.json"
+step "franka controller" 60 python3 -m l2o.bench.franka "${franka[@]}" --mode controller \
+  --samples "$rollout_n" --batch "$rollout_b" --reps "$eager_reps" --peer-max 70000 $peer \
   --out "$OUT/bench_gpu_controller.json"
-step "cartpole" 100 python3 -m l2o bench cartpole --device cuda --samples 8,64,512,1024 \
-  --batch 1,30,128 --reps 20 --warmup 3 --out "$OUT/bench_gpu_cartpole.json"
-date -u +"done %H:%M:%S UTC" | tee -a "$log"
+step "cartpole" 60 python3 -m l2o bench cartpole --device "$DEVICE" "${cart[@]}" \
+  --reps "$eager_reps" --warmup 3 --out "$OUT/bench_gpu_cartpole.json"
+test_s=0
+# only the files that hold CUDA tests: collecting the whole suite takes longer than they run
+mapfile -t gpu_tests < <(grep -l 'mark.gpu' tests/test_*.py)
+step "pytest -m gpu tests/" 60 python3 -m pytest -q -p no:cacheprovider -m gpu "${gpu_tests[@]}" \
+  --continue-on-collection-errors -rs -W ignore::DeprecationWarning
+date -u +"done %H:%M:%S UTC ($(($(date +%s) - begin)) s)" | tee -a "$log"

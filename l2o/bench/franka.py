@@ -25,6 +25,7 @@ there on a CPU). Throughput is reported as state-steps per second, B N H / step 
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import platform
@@ -44,7 +45,7 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", default="1,128", help="environment batch sizes B")
     p.add_argument("--horizon", type=int, default=30, help="H")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
-    p.add_argument("--mode", choices=["auto", "controller", "kernel", "rollout", "graph"],
+    p.add_argument("--mode", choices=["auto", "controller", "kernel", "rollout", "graph", "learned"],
                    default="auto", help="whole controller step, a minimal torch MPPI step (no "
                    "tensordict), the rollout alone, or the controller step as one CUDA graph")  # fmt: skip
     p.add_argument("--reps", type=int, default=20, help="timed steps per cell")
@@ -55,6 +56,7 @@ def add_arguments(p) -> None:
     p.add_argument("--profile", action="store_true",
                    help="per-stage breakdown of the controller step (l2o.bench.profile)")  # fmt: skip
     p.add_argument("--out", help="write the results as JSON here")
+    add_gpu_arguments(p)
 
 
 def _sync(device: torch.device) -> None:
@@ -98,10 +100,10 @@ def _problem(b: int, device):
     return state.to(device), goal.to(device)
 
 
-def time_controller(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+def time_controller(backend: str, n, b, h, device, reps: int, warmup: int, rollout="serial"):
     import torch
 
-    controller, td = _franka_controller(backend, n, b, h, device)
+    controller, td = _franka_controller(backend, n, b, h, device, rollout)
 
     def step():
         controller(td)
@@ -110,15 +112,16 @@ def time_controller(backend: str, n: int, b: int, h: int, device, reps: int, war
         return _median_step(step, reps, warmup, device)
 
 
-def _franka_controller(backend: str, n: int, b: int, h: int, device):
-    """The Franka Reacher's controller and a (B,) TensorDict of start states and goals."""
+def _franka_controller(backend: str, n: int, b: int, h: int, device, rollout: str = "serial"):
+    """The Franka Reacher's controller and a (B,) TensorDict of start states and goals
+    (``rollout``: the Warp model's rollout kernels)."""
     import torch
 
     from l2o.api import build_controller
 
     config = {
         "task": {"name": "franka_reacher"},
-        "dynamics": {"name": backend},
+        "dynamics": {"name": backend, **({"rollout": rollout} if backend == "franka" else {})},
         "controller": {"num_samples": n, "horizon": h},
         "device": str(device),
     }
@@ -131,7 +134,7 @@ def _franka_controller(backend: str, n: int, b: int, h: int, device):
     return controller, td.to(device)
 
 
-def time_graph(n: int, b: int, h: int, device, reps: int, warmup: int) -> dict:
+def time_graph(n: int, b: int, h: int, device, reps: int, warmup: int, rollout="serial") -> dict:
     """Graph mode's four timings of one cell (seconds per step, medians): ``graph`` the
     graphed controller as a drop-in module, ``graph_cpu`` its process CPU time,
     ``noclone`` the same without output copies, ``replay`` the bare graph replay, and
@@ -140,7 +143,7 @@ def time_graph(n: int, b: int, h: int, device, reps: int, warmup: int) -> dict:
 
     from l2o.cuda_graph import CudaGraphController
 
-    controller, td = _franka_controller("franka", n, b, h, device)
+    controller, td = _franka_controller("franka", n, b, h, device, rollout)
     graphed = CudaGraphController(controller)
     noclone = CudaGraphController(controller, clone_outputs=False)
     tds = {name: td.clone() for name in ("eager", "graph", "noclone")}
@@ -158,7 +161,8 @@ def time_graph(n: int, b: int, h: int, device, reps: int, warmup: int) -> dict:
 def run_graph(args, device, samples, batches) -> list[dict]:
     """Graph mode's table (see :func:`time_graph`)."""
     h = args.horizon
-    logger.info("Franka MPC step, H=%d, graph mode, device %s (%s)", h, device, _machine(device))
+    logger.info("Franka MPC step, H=%d, graph mode, rollout %s, device %s (%s)", h, args.rollout,
+                device, _machine(device))  # fmt: skip
     logger.info(
         f"{'B':>5} {'N':>5} {'graph ms':>9} {'(cpu ms)':>9} {'noclone':>8} {'replay':>8} "
         f"{'eager ms':>9} {'speed-up':>8} {'graph Gstate/s':>15}"
@@ -167,11 +171,12 @@ def run_graph(args, device, samples, batches) -> list[dict]:
     for b in batches:
         for n in samples:
             reps = max(3, args.reps if b * n <= 8192 else args.reps // 4)
-            t = time_graph(n, b, h, device, reps, args.warmup)
+            t = time_graph(n, b, h, device, reps, args.warmup, args.rollout)
             row = {
                 "B": b,
                 "N": n,
                 "H": h,
+                "rollout": args.rollout,
                 "graph_ms": 1e3 * t["graph"],
                 "graph_cpu_ms": 1e3 * t["graph_cpu"],
                 "graph_noclone_ms": 1e3 * t["noclone"],
@@ -190,13 +195,17 @@ def run_graph(args, device, samples, batches) -> list[dict]:
     return rows
 
 
-def time_kernel(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+def time_kernel(backend: str, n: int, b: int, h: int, device, reps, warmup, rollout="serial"):
     import torch
 
     from l2o.costs.franka import default_reacher_cost
-    from l2o.dynamics.franka import FrankaDynamics, FrankaTorchDynamics
+    from l2o.dynamics.franka import FrankaConfig, FrankaDynamics, FrankaTorchDynamics
 
-    model = FrankaDynamics() if backend == "franka" else FrankaTorchDynamics()
+    model = (
+        FrankaDynamics(FrankaConfig(rollout=rollout))
+        if backend == "franka"
+        else FrankaTorchDynamics()
+    )
     cost = default_reacher_cost()
     state, goal = _problem(b, device)
     context = {"goal": goal}
@@ -218,13 +227,17 @@ def time_kernel(backend: str, n: int, b: int, h: int, device, reps: int, warmup:
         return _median_step(step, reps, warmup, device)
 
 
-def time_rollout(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+def time_rollout(backend: str, n: int, b: int, h: int, device, reps, warmup, rollout="serial"):
     import torch
 
     from l2o.costs.franka import default_reacher_cost
-    from l2o.dynamics.franka import FrankaDynamics, FrankaTorchDynamics
+    from l2o.dynamics.franka import FrankaConfig, FrankaDynamics, FrankaTorchDynamics
 
-    model = FrankaDynamics() if backend == "franka" else FrankaTorchDynamics()
+    model = (
+        FrankaDynamics(FrankaConfig(rollout=rollout))
+        if backend == "franka"
+        else FrankaTorchDynamics()
+    )
     cost = default_reacher_cost()
     state, goal = _problem(b, device)
     context = {"goal": goal}
@@ -278,14 +291,18 @@ def run(args) -> int:
             logger.error("--mode graph needs a CUDA device (--device cuda), got %s", device)
             return 1
         return _finish(args, mode, device, run_graph(args, device, samples, batches))
+    if mode == "learned":
+        return _finish(args, mode, device, run_learned(args, device, samples, batches))
     timer = {"controller": time_controller, "kernel": time_kernel, "rollout": time_rollout}[mode]
+    timer = functools.partial(timer, rollout=args.rollout)
     h = args.horizon
     rows = []
     header = (
         f"{'B':>5} {'N':>5} {'warp ms':>9} {'(cpu ms)':>9} {'torch ms':>10} {'speed-up':>8} "
         f"{'warp Gstate/s':>14}"
     )
-    logger.info("Franka MPC step, H=%d, %s mode, device %s (%s)", h, mode, device, _machine(device))
+    logger.info("Franka MPC step, H=%d, %s mode, rollout %s, device %s (%s)", h, mode,
+                args.rollout, device, _machine(device))  # fmt: skip
     logger.info(header)
     for b in batches:
         for n in samples:
@@ -299,6 +316,7 @@ def run(args) -> int:
                 "B": b,
                 "N": n,
                 "H": h,
+                "rollout": args.rollout,
                 "warp_ms": 1e3 * warp_s,
                 "warp_cpu_ms": 1e3 * warp_cpu_s,
                 "torch_ms": None if torch_s is None else 1e3 * torch_s,
@@ -338,6 +356,115 @@ def _finish(args, mode: str, device: torch.device, rows: list[dict]) -> int:
         with open(args.out, "w") as f:
             json.dump(result, f, indent=2)
     return 0
+
+
+# -- rollout kernels and the learned Obstacles step --------------------------------------
+def add_gpu_arguments(p) -> None:
+    """Options of the rollout-kernel choice (every mode) and of ``learned`` mode."""
+    p.add_argument("--rollout", choices=["serial", "horizon"], default="serial",
+                   help="the Warp model's rollout kernels (dynamics rollout: one thread per "
+                   "sample, or per sample and step)")  # fmt: skip
+    p.add_argument("--checkpoint", default=None,
+                   help="learned mode: the learned_residual rule's trained weights (default: "
+                   "an untrained network of --width, random initial weights)")  # fmt: skip
+    p.add_argument("--width", type=int, default=1024,
+                   help="learned mode: hidden width of the untrained network")  # fmt: skip
+
+
+#: the Obstacles preset's learner (l2o/configs/franka_obstacles_l2o.yaml, train.learner) with
+#: its expert's temperature
+LEARNER = ("update.name=learned_residual", "update.correction=orthogonal",
+           "update.dropout=0.1", "update.temperature=0.01")  # fmt: skip
+
+
+def _learned_controller(n: int, b: int, h: int, device, rollout: str, checkpoint, width: int):
+    """Franka Obstacles' controller (collision cost included) with the learned_residual rule,
+    and a (B,) TensorDict: the ready pose, goals ahead of it, two spheres across the way."""
+    import torch
+
+    from l2o.api import build_controller
+    from l2o.geometry.world import World, pack_worlds
+
+    overrides = [*LEARNER, f"task.dynamics.rollout={rollout}", f"device={device}"]
+    overrides.append(f"update.checkpoint={checkpoint}" if checkpoint else f"update.hidden={width}")
+    controller = build_controller("franka_obstacles", overrides, num_samples=n, horizon=h)
+    controller.eval()  # dropout off, as at inference
+    td = controller.reset(batch_size=b)
+    state, goal = _problem(b, "cpu")
+    td.set("state", state)
+    td.set("goal", goal)
+    td.set("goal_quat", torch.tensor([[0.0, 1.0, 0.0, 0.0]]).expand(b, 4).clone())
+    world = World.from_specs([
+        {"type": "sphere", "center": [0.45, 0.05, 0.5], "radius": 0.08},
+        {"type": "sphere", "center": [0.4, 0.2, 0.35], "radius": 0.06},
+    ])  # fmt: skip
+    td.update(pack_worlds([world] * b))
+    return controller, td.to(device)
+
+
+def _step_times(step, reps: int, warmup: int, device) -> list[float]:
+    """Seconds of each of ``reps`` steps after ``warmup`` (synchronised after each)."""
+    for _ in range(warmup):
+        step()
+    _sync(device)
+    times = []
+    for _ in range(reps):
+        start = time.perf_counter()
+        step()
+        _sync(device)
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def _p50_p99_ms(times: list[float]) -> tuple[float, float]:
+    """Nearest-rank 50th and 99th percentiles, ms."""
+    ranked = sorted(times)
+    return tuple(1e3 * ranked[max(0, -(-len(ranked) * p // 100) - 1)] for p in (50, 99))
+
+
+def time_learned(n: int, b: int, h: int, device, args) -> dict:
+    """Learned mode's timings of one cell: p50 and p99 (ms) of the eager step and, on CUDA,
+    of the graphed step (drop-in, without output copies, bare replay)."""
+    import torch
+
+    controller, td = _learned_controller(n, b, h, device, args.rollout, args.checkpoint, args.width)
+    steps = {"eager": controller}
+    if device.type == "cuda":
+        from l2o.cuda_graph import CudaGraphController
+
+        steps["graph"] = CudaGraphController(controller)
+        steps["noclone"] = CudaGraphController(controller, clone_outputs=False)
+    out = {}
+    with torch.no_grad():
+        for kind, module in steps.items():
+            reps = args.reps if kind != "eager" else max(3, args.reps // 10)
+            times = _step_times(functools.partial(module, td.clone()), reps, args.warmup, device)
+            out[f"{kind}_p50_ms"], out[f"{kind}_p99_ms"] = _p50_p99_ms(times)
+        if device.type == "cuda":
+            (g,) = steps["graph"]._graphs.values()
+            times = _step_times(g.replay, args.reps, args.warmup, device)
+            out["replay_p50_ms"], out["replay_p99_ms"] = _p50_p99_ms(times)
+    return out
+
+
+def run_learned(args, device, samples, batches) -> list[dict]:
+    """Learned mode: the Franka Obstacles step with the learned_residual rule of the
+    preset's shape (the collision cost on the rolled-out states); see :func:`time_learned`."""
+    h = args.horizon
+    weights = args.checkpoint or f"untrained, width {args.width} (random initial weights)"
+    logger.info("Franka Obstacles learned step, H=%d, rollout %s, device %s (%s); weights: %s",
+                h, args.rollout, device, _machine(device), weights)  # fmt: skip
+    kinds = ["eager"] + (["graph", "noclone", "replay"] if device.type == "cuda" else [])
+    logger.info(f"{'B':>5} {'N':>5} " + " ".join(f"{k + ' p50/p99 ms':>21}" for k in kinds))
+    rows = []
+    for b in batches:
+        for n in samples:
+            row = {"B": b, "N": n, "H": h, "rollout": args.rollout, "weights": weights}
+            row.update(time_learned(n, b, h, device, args))
+            rows.append(row)
+            cells = [f"{row[k + '_p50_ms']:>10.4f}/{row[k + '_p99_ms']:<10.4f}" for k in kinds]
+            logger.info(f"{b:>5} {n:>5} " + " ".join(cells))
+    return rows
 
 
 def main(argv=None) -> int:
