@@ -74,7 +74,7 @@ def models():
 @pytest.mark.parametrize("cost_name", sorted(COSTS))
 @pytest.mark.parametrize("schedule", SCHEDULES)
 @pytest.mark.parametrize(("b", "n", "h"), [(1, 16, 30), (3, 40, 30), (2, 7, 1), (4, 5, 45)])
-def test_costs_match_the_serial_kernel(models, cost_name, schedule, b, n, h):
+def test_costs_match_the_serial_kernel_through_the_model(models, cost_name, schedule, b, n, h):
     state, actions, context = _problem(b, n, h, seed=b * 100 + h)
     cost = COSTS[cost_name]()
     want = models["serial", schedule].rollout_cost(state, actions, cost, context)
@@ -91,6 +91,41 @@ def test_states_equal_the_serial_kernel_exactly(models, b, n, h):
     want = models["serial", "storm"].rollout(state, actions)
     got = models["horizon", "storm"].rollout(state, actions)
     assert torch.equal(got, want)
+
+
+def _direct(model, state, actions, context, cost, steps, with_states=False):
+    """``launch`` with an explicit step count per thread: cost (B, N) and states."""
+    from l2o.costs.franka import fused_params
+    from l2o.kernels.franka_warp_hpar import launch
+
+    b, n, h, _ = actions.shape
+    params, use_rot = fused_params(cost)
+    out = torch.empty(b, n, device=actions.device)
+    states = torch.empty(b, n, h, 22, device=actions.device) if with_states else None
+    goal_quat = context["goal_quat"] if use_rot else None
+    params = params.to(actions.device)
+    launch(model, state, actions, context["goal"], goal_quat, params, states, out, steps=steps)
+    return out, states
+
+
+@pytest.mark.parametrize("cost_name", sorted(COSTS))
+@pytest.mark.parametrize(("h", "steps"), [(30, 1), (30, 4), (30, 7), (30, 29), (30, 30), (5, 2)])
+def test_every_split_of_the_horizon_matches_the_serial_kernel(models, cost_name, h, steps):
+    """L steps per thread (the GPU's choice depends on its size, the CPU's is L = H): costs
+    as the serial kernel's, states bit-identical, for splits with and without a remainder."""
+    state, actions, context = _problem(3, 11, h, seed=steps)
+    cost = COSTS[cost_name]()
+    want = models["serial", "storm"].rollout_cost(state, actions, cost, context)
+    got, states = _direct(models["horizon", "storm"], state, actions, context, cost, steps, True)
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-4)
+    assert torch.equal(states, models["serial", "storm"].rollout(state, actions))
+
+
+def test_the_cpu_walks_the_whole_horizon_per_thread():
+    """Warp's CPU threads run one after another: splitting would only re-run steps."""
+    from l2o.kernels.franka_warp_hpar import steps_per_thread
+
+    assert steps_per_thread(1, 512, 30, torch.device("cpu")) == 30
 
 
 def test_costs_match_the_torch_reference(models):
@@ -135,7 +170,19 @@ def test_cuda_matches_cpu(models):
     CUDA graph capture, against the CPU serial kernel."""
     if not torch.cuda.is_available():
         pytest.skip("no CUDA device")
+    from l2o.kernels.franka_warp_hpar import steps_per_thread
+
     dev = torch.device("cuda")
+    # one step per thread until the threads would exceed the resident slots, then more
+    assert steps_per_thread(1, 512, 30, dev) == 1
+    assert steps_per_thread(4096, 4096, 30, dev) == 30
+    state, actions, context = _problem(3, 11, 30)
+    cost = _with_orientation()
+    want = models["serial", "storm"].rollout_cost(state, actions, cost, context)
+    model = FrankaDynamics(FrankaConfig(rollout="horizon"))
+    for steps in (1, 7, 30):
+        got, _ = _direct(model, state.to(dev), actions.to(dev), context.to(dev), cost, steps)
+        torch.testing.assert_close(got.cpu(), want, rtol=1e-4, atol=1e-2)
     for b, n, h in [(1, 512, 30), (4, 64, 30), (2, 7, 45)]:
         state, actions, context = _problem(b, n, h, seed=b + n)
         cost = _with_orientation()
