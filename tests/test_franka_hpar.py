@@ -207,3 +207,31 @@ def test_cuda_matches_cpu(models):
         graph.replay()
         torch.cuda.synchronize()
         torch.testing.assert_close(out.cpu(), want, rtol=1e-4, atol=1e-2)
+
+
+def test_nearest_rank_percentiles():
+    from l2o.bench.franka import _p50_p99_ms
+
+    times = [i / 1000 for i in range(100, 0, -1)]  # 1..100 ms, unsorted
+    assert _p50_p99_ms(times) == pytest.approx((50.0, 99.0))
+    assert _p50_p99_ms([0.002]) == pytest.approx((2.0, 2.0))
+
+
+def test_learned_bench_mode_times_the_obstacles_learner(tmp_path):
+    """``--mode learned`` on the CPU: the eager step of the Obstacles controller with the
+    learned_residual rule of the preset's width, its collision cost on the rolled-out
+    states, with the horizon-parallel rollout; the JSON says the weights are untrained."""
+    import json
+
+    from l2o.bench.franka import _learned_controller, main
+
+    controller, td = _learned_controller(4, 1, 30, torch.device("cpu"), "horizon", None, 1024)
+    assert controller.update_rule.net.spec.hidden == 1024
+    assert controller.dynamics.config.rollout == "horizon"
+    assert {type(t).__name__ for t in controller.cost.terms} >= {"SphereCollisionCost"}
+    out = tmp_path / "learned.json"
+    argv = ["--mode", "learned", "--samples", "4", "--batch", "1", "--reps", "3"]
+    assert main([*argv, "--warmup", "1", "--rollout", "horizon", "--out", str(out)]) == 0
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["rollout"] == "horizon" and "random initial weights" in row["weights"]
+    assert 0 < row["eager_p50_ms"] <= row["eager_p99_ms"]

@@ -61,9 +61,9 @@ class FrankaConfig:
     cuda_graph: bool = True
     """On CUDA, capture the rollout kernel in a CUDA graph per input shape and replay it."""
     rollout: Literal["serial", "horizon"] = "serial"
-    """Rollout kernels: one thread per sample walking the horizon, or one per (sample,
-    step) plus a sum over steps (:mod:`l2o.kernels.franka_warp_hpar`; same states, costs
-    equal up to float32 rounding)."""
+    """Rollout kernels of the Warp model (the torch reference ignores it): one thread per
+    sample walking the horizon, or the horizon split over threads as well, then summed
+    (:mod:`l2o.kernels.franka_warp_hpar`: same states, costs equal up to float32 rounding)."""
 
     def __post_init__(self):
         if self.dt <= 0 or self.max_dt <= 0:
