@@ -210,7 +210,7 @@ def test_cuda_matches_cpu(models):
 
 
 def test_nearest_rank_percentiles():
-    from l2o.bench.franka import _p50_p99_ms
+    from l2o.bench.franka_gpu import _p50_p99_ms
 
     times = [i / 1000 for i in range(100, 0, -1)]  # 1..100 ms, unsorted
     assert _p50_p99_ms(times) == pytest.approx((50.0, 99.0))
@@ -223,7 +223,8 @@ def test_learned_bench_mode_times_the_obstacles_learner(tmp_path):
     states, with the horizon-parallel rollout; the JSON says the weights are untrained."""
     import json
 
-    from l2o.bench.franka import _learned_controller, main
+    from l2o.bench.franka import main
+    from l2o.bench.franka_gpu import _learned_controller
 
     controller, td = _learned_controller(4, 1, 30, torch.device("cpu"), "horizon", None, 1024)
     assert controller.update_rule.net.spec.hidden == 1024

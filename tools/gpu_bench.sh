@@ -15,12 +15,15 @@
 #      rollouts; untrained (random initial weights) unless L2O_LEARNED_CHECKPOINT names a
 #      checkpoint;
 #   3. --mode graph at N = 512, B in {128, 1024, 2048}: batched state-steps/s, both rollouts;
-#   4. --mode rollout (the fused rollout + cost alone), both rollouts, B in {1, 128};
-#   5. --profile on cuda: the eager step by stage;
-#   6. --mode controller: Warp against the torch reference (pytorch-kinematics, when
+#   4. --mode split: the rollout + cost kernels alone (a Warp graph of 10 launches
+#      replayed), serial against horizon-parallel at 1..30 steps per thread, N in
+#      {16, 512}, B in {1, 128, 1024} (calibrates franka_warp_hpar.steps_per_thread);
+#   5. --mode rollout (the fused rollout + cost with its copies), both rollouts, B in {1, 128};
+#   6. --profile on cuda: the eager step by stage;
+#   7. --mode controller: Warp against the torch reference (pytorch-kinematics, when
 #      installed there) on the GPU;
-#   7. l2o bench cartpole --device cuda: l2o against pytorch_mppi's MPPI_Batched (eager);
-#   8. pytest -m gpu over the test files that hold CUDA tests.
+#   8. l2o bench cartpole --device cuda: l2o against pytorch_mppi's MPPI_Batched (eager);
+#   9. pytest -m gpu over the test files that hold CUDA tests.
 # Env: REPS (default 50), SAMPLES (16,32,64,128,256,512,1024), BUDGET (450 s), TEST_S (60 s),
 # L2O_LEARNED_CHECKPOINT (a learned_residual checkpoint for step 2), DEVICE (cuda).
 # DEVICE=cpu is a dry run of every step on this machine's CPU at small sizes (graph mode
@@ -43,12 +46,13 @@ if [ "$DEVICE" = cuda ]; then
       --target /tmp/site2 $wheels || exit 1
   fi
   export PYTHONPATH=/tmp/site:/tmp/site2:$PWD
-  sizes_b=128,1024,2048 sizes_n=512 rollout_b=1,128 rollout_n=16,512 graph=graph
+  sizes_b=128,1024,2048 sizes_n=512 rollout_b=1,128 rollout_n=16,512 split_b=1,128,1024
+  graph=graph
   cart=(--samples 8,64,512,1024 --batch 1,30,128)
   eager_reps=20
 else
   export PYTHONPATH=$PWD${PYTHONPATH:+:$PYTHONPATH}
-  sizes_b=2 sizes_n=16 rollout_b=1,2 rollout_n=16 graph=controller
+  sizes_b=2 sizes_n=16 rollout_b=1,2 rollout_n=16 split_b=1,2 graph=controller
   cart=(--samples 8 --batch 1)
   eager_reps=${REPS:-20}
 fi
@@ -109,6 +113,9 @@ step "franka obstacles learned step, N=16, serial and horizon rollouts" 75 "${bo
 step "franka $graph throughput, N=$sizes_n, B=$sizes_b, serial and horizon rollouts" 100 "${both[@]}" \
   "${franka[@]}" --mode "$graph" --samples "$sizes_n" --batch "$sizes_b" --reps "$reps" \
   --no-peer "$OUT/bench_gpu_throughput_ROLLOUT.json"
+step "franka kernels split over the horizon" 45 python3 -m l2o.bench.franka "${franka[@]}" \
+  --mode split --samples "$rollout_n" --batch "$split_b" --reps "$reps" \
+  --out "$OUT/bench_gpu_split.json"
 step "franka rollout, serial and horizon" 50 "${both[@]}" "${franka[@]}" --mode rollout \
   --samples "$rollout_n" --batch "$rollout_b" --reps "$reps" --no-peer \
   "$OUT/bench_gpu_rollout_ROLLOUT.json"

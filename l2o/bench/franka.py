@@ -19,6 +19,9 @@ environments together (median of ``--reps`` steps after ``--warmup``):
   (``clone_outputs=False``), and as the bare graph replay; its peer is the eager
   controller step with the same model (not the torch reference).
 
+The ``--rollout`` option (the Warp model's rollout kernels, every mode) and the
+``learned`` and ``split`` modes are described in :mod:`l2o.bench.franka_gpu`.
+
 The torch peer is skipped where B x N exceeds ``--peer-max`` (it takes minutes per step
 there on a CPU). Throughput is reported as state-steps per second, B N H / step time.
 """
@@ -45,7 +48,7 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", default="1,128", help="environment batch sizes B")
     p.add_argument("--horizon", type=int, default=30, help="H")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
-    p.add_argument("--mode", choices=["auto", "controller", "kernel", "rollout", "graph", "learned"],
+    p.add_argument("--mode", choices=["auto", "controller", "kernel", "rollout", "graph", "learned", "split"],
                    default="auto", help="whole controller step, a minimal torch MPPI step (no "
                    "tensordict), the rollout alone, or the controller step as one CUDA graph")  # fmt: skip
     p.add_argument("--reps", type=int, default=20, help="timed steps per cell")
@@ -56,6 +59,8 @@ def add_arguments(p) -> None:
     p.add_argument("--profile", action="store_true",
                    help="per-stage breakdown of the controller step (l2o.bench.profile)")  # fmt: skip
     p.add_argument("--out", help="write the results as JSON here")
+    from l2o.bench.franka_gpu import add_gpu_arguments
+
     add_gpu_arguments(p)
 
 
@@ -291,8 +296,11 @@ def run(args) -> int:
             logger.error("--mode graph needs a CUDA device (--device cuda), got %s", device)
             return 1
         return _finish(args, mode, device, run_graph(args, device, samples, batches))
-    if mode == "learned":
-        return _finish(args, mode, device, run_learned(args, device, samples, batches))
+    if mode in ("learned", "split"):
+        from l2o.bench.franka_gpu import run_learned, run_split
+
+        runner = run_learned if mode == "learned" else run_split
+        return _finish(args, mode, device, runner(args, device, samples, batches))
     timer = {"controller": time_controller, "kernel": time_kernel, "rollout": time_rollout}[mode]
     timer = functools.partial(timer, rollout=args.rollout)
     h = args.horizon
@@ -356,115 +364,6 @@ def _finish(args, mode: str, device: torch.device, rows: list[dict]) -> int:
         with open(args.out, "w") as f:
             json.dump(result, f, indent=2)
     return 0
-
-
-# -- rollout kernels and the learned Obstacles step --------------------------------------
-def add_gpu_arguments(p) -> None:
-    """Options of the rollout-kernel choice (every mode) and of ``learned`` mode."""
-    p.add_argument("--rollout", choices=["serial", "horizon"], default="serial",
-                   help="the Warp model's rollout kernels (dynamics rollout: one thread per "
-                   "sample, or per sample and step)")  # fmt: skip
-    p.add_argument("--checkpoint", default=None,
-                   help="learned mode: the learned_residual rule's trained weights (default: "
-                   "an untrained network of --width, random initial weights)")  # fmt: skip
-    p.add_argument("--width", type=int, default=1024,
-                   help="learned mode: hidden width of the untrained network")  # fmt: skip
-
-
-#: the Obstacles preset's learner (l2o/configs/franka_obstacles_l2o.yaml, train.learner) with
-#: its expert's temperature
-LEARNER = ("update.name=learned_residual", "update.correction=orthogonal",
-           "update.dropout=0.1", "update.temperature=0.01")  # fmt: skip
-
-
-def _learned_controller(n: int, b: int, h: int, device, rollout: str, checkpoint, width: int):
-    """Franka Obstacles' controller (collision cost included) with the learned_residual rule,
-    and a (B,) TensorDict: the ready pose, goals ahead of it, two spheres across the way."""
-    import torch
-
-    from l2o.api import build_controller
-    from l2o.geometry.world import World, pack_worlds
-
-    overrides = [*LEARNER, f"task.dynamics.rollout={rollout}", f"device={device}"]
-    overrides.append(f"update.checkpoint={checkpoint}" if checkpoint else f"update.hidden={width}")
-    controller = build_controller("franka_obstacles", overrides, num_samples=n, horizon=h)
-    controller.eval()  # dropout off, as at inference
-    td = controller.reset(batch_size=b)
-    state, goal = _problem(b, "cpu")
-    td.set("state", state)
-    td.set("goal", goal)
-    td.set("goal_quat", torch.tensor([[0.0, 1.0, 0.0, 0.0]]).expand(b, 4).clone())
-    world = World.from_specs([
-        {"type": "sphere", "center": [0.45, 0.05, 0.5], "radius": 0.08},
-        {"type": "sphere", "center": [0.4, 0.2, 0.35], "radius": 0.06},
-    ])  # fmt: skip
-    td.update(pack_worlds([world] * b))
-    return controller, td.to(device)
-
-
-def _step_times(step, reps: int, warmup: int, device) -> list[float]:
-    """Seconds of each of ``reps`` steps after ``warmup`` (synchronised after each)."""
-    for _ in range(warmup):
-        step()
-    _sync(device)
-    times = []
-    for _ in range(reps):
-        start = time.perf_counter()
-        step()
-        _sync(device)
-        times.append(time.perf_counter() - start)
-    return times
-
-
-def _p50_p99_ms(times: list[float]) -> tuple[float, float]:
-    """Nearest-rank 50th and 99th percentiles, ms."""
-    ranked = sorted(times)
-    return tuple(1e3 * ranked[max(0, -(-len(ranked) * p // 100) - 1)] for p in (50, 99))
-
-
-def time_learned(n: int, b: int, h: int, device, args) -> dict:
-    """Learned mode's timings of one cell: p50 and p99 (ms) of the eager step and, on CUDA,
-    of the graphed step (drop-in, without output copies, bare replay)."""
-    import torch
-
-    controller, td = _learned_controller(n, b, h, device, args.rollout, args.checkpoint, args.width)
-    steps = {"eager": controller}
-    if device.type == "cuda":
-        from l2o.cuda_graph import CudaGraphController
-
-        steps["graph"] = CudaGraphController(controller)
-        steps["noclone"] = CudaGraphController(controller, clone_outputs=False)
-    out = {}
-    with torch.no_grad():
-        for kind, module in steps.items():
-            reps = args.reps if kind != "eager" else max(3, args.reps // 10)
-            times = _step_times(functools.partial(module, td.clone()), reps, args.warmup, device)
-            out[f"{kind}_p50_ms"], out[f"{kind}_p99_ms"] = _p50_p99_ms(times)
-        if device.type == "cuda":
-            (g,) = steps["graph"]._graphs.values()
-            times = _step_times(g.replay, args.reps, args.warmup, device)
-            out["replay_p50_ms"], out["replay_p99_ms"] = _p50_p99_ms(times)
-    return out
-
-
-def run_learned(args, device, samples, batches) -> list[dict]:
-    """Learned mode: the Franka Obstacles step with the learned_residual rule of the
-    preset's shape (the collision cost on the rolled-out states); see :func:`time_learned`."""
-    h = args.horizon
-    weights = args.checkpoint or f"untrained, width {args.width} (random initial weights)"
-    logger.info("Franka Obstacles learned step, H=%d, rollout %s, device %s (%s); weights: %s",
-                h, args.rollout, device, _machine(device), weights)  # fmt: skip
-    kinds = ["eager"] + (["graph", "noclone", "replay"] if device.type == "cuda" else [])
-    logger.info(f"{'B':>5} {'N':>5} " + " ".join(f"{k + ' p50/p99 ms':>21}" for k in kinds))
-    rows = []
-    for b in batches:
-        for n in samples:
-            row = {"B": b, "N": n, "H": h, "rollout": args.rollout, "weights": weights}
-            row.update(time_learned(n, b, h, device, args))
-            rows.append(row)
-            cells = [f"{row[k + '_p50_ms']:>10.4f}/{row[k + '_p99_ms']:<10.4f}" for k in kinds]
-            logger.info(f"{b:>5} {n:>5} " + " ".join(cells))
-    return rows
 
 
 def main(argv=None) -> int:
