@@ -65,16 +65,19 @@ filter='^Module\|^Warp\|Kernel cache\|/root/.cache\|CUDA Toolkit\|Devices:\|"cpu
   if command -v nvidia-smi >/dev/null; then
     nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv
   else
-    echo "no nvidia-smi: $DEVICE, $(getconf _NPROCESSORS_ONLN) CPUs, load $(cut -d' ' -f1-3 /proc/loadavg)"
+    cpus=$(getconf _NPROCESSORS_ONLN)
+    echo "no nvidia-smi: $DEVICE, $cpus CPUs, load $(cut -d' ' -f1-3 /proc/loadavg)"
   fi
   python3 -c "
 import importlib
-for name in ('torch', 'warp', 'tensordict', 'torchrl', 'pytorch_mppi', 'pytorch_kinematics', 'mujoco'):
+names = 'torch warp tensordict torchrl pytorch_mppi pytorch_kinematics mujoco'.split()
+for name in names:
     try:
         m = importlib.import_module(name)
-        print(name, getattr(getattr(m, 'config', None), 'version', None) or getattr(m, '__version__', 'present'))
     except ImportError as exc:
         print(name, 'missing:', exc)
+        continue
+    print(name, getattr(getattr(m, 'config', None), 'version', None) or getattr(m, '__version__', 'present'))
 " 2>&1 | grep -v "$filter"
 } 2>&1 | tee "$log"
 step() {  # step NAME SECONDS COMMAND...  (the limit is cut to what the budget leaves)
@@ -97,31 +100,32 @@ both=(python3 -c '
 import sys
 from l2o.bench.franka import main
 *args, out = sys.argv[1:]
-codes = [main([*args, "--rollout", r, "--out", out.replace("ROLLOUT", r)]) for r in ("serial", "horizon")]
-sys.exit(max(codes))')
+runs = [("--rollout", r, "--out", out.replace("ROLLOUT", r)) for r in ("serial", "horizon")]
+sys.exit(max([main([*args, *run]) for run in runs]))')
 # the torch reference needs pytorch-kinematics: without it, time the Warp side alone
 peer=""
 grep -q '^pytorch_kinematics missing' "$log" && peer="--no-peer"
-franka=(--device "$DEVICE")
+dev=(--device "$DEVICE")
 ckpt=()
 [ -n "${L2O_LEARNED_CHECKPOINT:-}" ] && ckpt=(--checkpoint "$L2O_LEARNED_CHECKPOINT")
-step "franka $graph, B=1, serial and horizon rollouts" 120 "${both[@]}" "${franka[@]}" --mode "$graph" \
-  --samples "$samples" --batch 1 --reps "$reps" --no-peer "$OUT/bench_gpu_graph_ROLLOUT.json"
-step "franka obstacles learned step, N=16, serial and horizon rollouts" 75 "${both[@]}" "${franka[@]}" \
-  --mode learned --samples 16 --batch 1 --reps "$learned_reps" "${ckpt[@]}" \
+step "franka $graph, B=1, serial and horizon rollouts" 120 "${both[@]}" "${dev[@]}" \
+  --mode "$graph" --samples "$samples" --batch 1 --reps "$reps" --no-peer \
+  "$OUT/bench_gpu_graph_ROLLOUT.json"
+step "franka obstacles learned step, N=16, serial and horizon rollouts" 75 "${both[@]}" \
+  "${dev[@]}" --mode learned --samples 16 --batch 1 --reps "$learned_reps" "${ckpt[@]}" \
   "$OUT/bench_gpu_learned_ROLLOUT.json"
-step "franka $graph throughput, N=$sizes_n, B=$sizes_b, serial and horizon rollouts" 100 "${both[@]}" \
-  "${franka[@]}" --mode "$graph" --samples "$sizes_n" --batch "$sizes_b" --reps "$reps" \
+step "franka $graph throughput, N=$sizes_n, B=$sizes_b, both rollouts" 100 "${both[@]}" \
+  "${dev[@]}" --mode "$graph" --samples "$sizes_n" --batch "$sizes_b" --reps "$reps" \
   --no-peer "$OUT/bench_gpu_throughput_ROLLOUT.json"
-step "franka kernels split over the horizon" 45 python3 -m l2o.bench.franka "${franka[@]}" \
+step "franka kernels split over the horizon" 45 python3 -m l2o.bench.franka "${dev[@]}" \
   --mode split --samples "$rollout_n" --batch "$split_b" --reps "$reps" \
   --out "$OUT/bench_gpu_split.json"
-step "franka rollout, serial and horizon" 50 "${both[@]}" "${franka[@]}" --mode rollout \
+step "franka rollout, serial and horizon" 50 "${both[@]}" "${dev[@]}" --mode rollout \
   --samples "$rollout_n" --batch "$rollout_b" --reps "$reps" --no-peer \
   "$OUT/bench_gpu_rollout_ROLLOUT.json"
-step "franka profile" 40 python3 -m l2o.bench.franka "${franka[@]}" --profile \
+step "franka profile" 40 python3 -m l2o.bench.franka "${dev[@]}" --profile \
   --samples "$rollout_n" --batch "$rollout_b" --reps "$reps" --out "$OUT/bench_gpu_profile.json"
-step "franka controller" 60 python3 -m l2o.bench.franka "${franka[@]}" --mode controller \
+step "franka controller" 60 python3 -m l2o.bench.franka "${dev[@]}" --mode controller \
   --samples "$rollout_n" --batch "$rollout_b" --reps "$eager_reps" --peer-max 70000 $peer \
   --out "$OUT/bench_gpu_controller.json"
 step "cartpole" 60 python3 -m l2o bench cartpole --device "$DEVICE" "${cart[@]}" \

@@ -48,9 +48,11 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", default="1,128", help="environment batch sizes B")
     p.add_argument("--horizon", type=int, default=30, help="H")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
-    p.add_argument("--mode", choices=["auto", "controller", "kernel", "rollout", "graph", "learned", "split"],
-                   default="auto", help="whole controller step, a minimal torch MPPI step (no "
-                   "tensordict), the rollout alone, or the controller step as one CUDA graph")  # fmt: skip
+    p.add_argument("--mode", default="auto",
+                   choices=["auto", "controller", "kernel", "rollout", "graph", "learned", "split"],
+                   help="whole controller step, a minimal torch MPPI step (no "
+                   "tensordict), the rollout alone, or the controller step as one CUDA graph; "
+                   "learned and split: see l2o.bench.franka_gpu")  # fmt: skip
     p.add_argument("--reps", type=int, default=20, help="timed steps per cell")
     p.add_argument("--warmup", type=int, default=3, help="untimed steps per cell")
     p.add_argument("--peer-max", type=int, default=4096,
