@@ -150,13 +150,16 @@ def test_foreign_cost_takes_the_generic_path(models):
 
 
 def test_new_inputs_give_new_results(models):
-    """The cached per-shape scratch is reused: each call still reads its own inputs."""
+    """The per-shape scratch of the split kernels is reused: each call still reads its own
+    inputs."""
     state, actions, context = _problem(2, 9, 30)
     cost = default_reacher_cost()
     for scale in (1.0, 0.3, -0.7):
         want = models["serial", "storm"].rollout_cost(state, scale * actions, cost, context)
-        got = models["horizon", "storm"].rollout_cost(state, scale * actions, cost, context)
-        torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-4)
+        for steps in (1, 30):
+            model = models["horizon", "storm"]
+            got, _ = _direct(model, state, scale * actions, context, cost, steps)
+            torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-4)
 
 
 def test_bad_rollout_is_a_config_error():

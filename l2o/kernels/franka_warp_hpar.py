@@ -15,7 +15,8 @@ the horizon is split over threads too:
    forward kinematics (seven sine-cosine pairs and link products). Threads of one sample
    are adjacent, so their action loads coincide.
 2. ``hpar_sum_kernel``, one thread per (b, n): the per-step costs (B, N, H) summed over the
-   horizon in step order, as the serial kernel accumulates them.
+   horizon in step order, as the serial kernel accumulates them (skipped when one thread
+   walks the whole horizon, L = H, and sums as it goes).
 
 L (:func:`steps_per_thread`) is 1 (one thread per step) while B x N x H threads do not
 fill the GPU, larger when they do (up to H: the serial layout), and H on the CPU.
@@ -77,10 +78,12 @@ def hpar_step_kernel(
     steps: int,
     states_out: wp.array4d(dtype=float),
     step_cost: wp.array3d(dtype=float),
+    cost_out: wp.array2d(dtype=float),
 ):
     """One thread per (b, n, c): steps [c L, c L + L) of actions (B, N, H, 7) from state
     (B, 22), L = ``steps``; their cost terms into ``step_cost`` (B, N, H) when
-    ``compute_cost``, their states into ``states_out`` (B, N, H, 22) when
+    ``compute_cost`` (when one thread walks the whole horizon, L >= H, their sum into
+    ``cost_out`` (B, N) instead), their states into ``states_out`` (B, N, H, 22) when
     ``write_states``. Other arguments as the serial ``rollout_kernel``'s."""
     b, n, chunk = wp.tid()
     horizon = actions.shape[2]
@@ -127,6 +130,7 @@ def hpar_step_kernel(
         g = wp.vec3(goal[b, 0], goal[b, 1], goal[b, 2])
         if use_rot != 0:
             gq = wp.quat(goal_quat[b, 1], goal_quat[b, 2], goal_quat[b, 3], goal_quat[b, 0])
+    total = float(0.0)  # noqa: UP018  (warp: a dynamic variable, not a constant)
     for h in range(first, last):
         dt = dts[h]
         t += dt
@@ -181,7 +185,12 @@ def hpar_step_kernel(
                 qee = wp.quat_from_matrix(rot) * wp.transform_get_rotation(ee_x)
                 d = wp.dot(qee, gq)
                 c += wr * (1.0 - d * d)
-            step_cost[b, n, h] = c
+            if steps >= horizon:
+                total += c
+            else:
+                step_cost[b, n, h] = c
+    if compute_cost != 0 and steps >= horizon:
+        cost_out[b, n] = total
 
 
 @wp.kernel
@@ -237,7 +246,9 @@ def launch(
         consts["tensors"]["dummy3"] = torch.zeros(1, 1, 1, device=device)
         c["dummy3"] = wp.from_torch(consts["tensors"]["dummy3"])
     step_cost = c["dummy3"]
-    if compute_cost:
+    summed = compute_cost and steps < h  # else each thread sums its whole horizon itself
+    total = arr(cost_out) if compute_cost else c["dummy2"]
+    if summed:
         # per-shape scratch, allocated outside any capture on the first (warm-up) call
         key = ("hpar_step_cost", b, n, h)
         if key not in c:
@@ -266,15 +277,16 @@ def launch(
             steps,
             arr(states_out) if states_out is not None else c["dummy4"],
             step_cost,
+            total,
         ],
         device=wp_device,
         stream=wp_stream,
     )
-    if compute_cost:
+    if summed:
         wp.launch(
             hpar_sum_kernel,
             dim=(b, n),
-            inputs=[step_cost, arr(cost_out)],
+            inputs=[step_cost, total],
             device=wp_device,
             stream=wp_stream,
         )
