@@ -239,3 +239,22 @@ def test_learned_bench_mode_times_the_obstacles_learner(tmp_path):
     (row,) = json.loads(out.read_text())["rows"]
     assert row["rollout"] == "horizon" and "random initial weights" in row["weights"]
     assert 0 < row["eager_p50_ms"] <= row["eager_p99_ms"]
+
+
+def test_split_bench_mode_times_every_split_up_to_the_horizon(tmp_path):
+    import json
+
+    from l2o.bench.franka import main
+
+    out = tmp_path / "split.json"
+    argv = ["--mode", "split", "--samples", "4", "--batch", "1", "--horizon", "6"]
+    assert main([*argv, "--reps", "2", "--out", str(out)]) == 0
+    (row,) = json.loads(out.read_text())["rows"]
+    assert {k for k in row if k.endswith("_ms")} == {
+        "serial_ms",
+        "L1_ms",
+        "L2_ms",
+        "L3_ms",
+        "L5_ms",
+    }
+    assert row["auto_L"] == 6 and row["clock"] == "process CPU time"

@@ -137,14 +137,15 @@ SPLITS = (1, 2, 3, 5, 8, 15, 30)
 def _kernel_ms(launch, device, reps: int, inner: int = 10) -> float:
     """ms per ``launch(stream)``: on CUDA one Warp graph of ``inner`` launches replayed
     ``reps`` times back to back (the kernels' own time, not the host's launch overhead); on
-    the CPU the median of ``reps`` launches."""
+    the CPU the median process CPU time of ``reps`` launches (Warp's CPU kernels run on the
+    calling thread; on a shared machine wall time would add the waits for a core)."""
     if device.type != "cuda":
         launch(None)
         times = []
         for _ in range(reps):
-            start = time.perf_counter()
+            start = time.process_time()
             launch(None)
-            times.append(time.perf_counter() - start)
+            times.append(time.process_time() - start)
         return 1e3 * statistics.median(times)
     import torch
     import warp as wp
@@ -182,8 +183,9 @@ def run_split(args, device, samples, batches) -> list[dict]:
     params, _ = fused_params(default_reacher_cost())
     params = params.to(device)
     splits = [s for s in SPLITS if s <= h]
-    logger.info("Franka rollout + cost kernels, H=%d, device %s (%s), ms per call", h, device,
-                _machine(device))  # fmt: skip
+    clock = "wall time of graph replays" if device.type == "cuda" else "process CPU time"
+    logger.info("Franka rollout + cost kernels, H=%d, device %s (%s), ms per call (%s)", h,
+                device, _machine(device), clock)  # fmt: skip
     logger.info(f"{'B':>5} {'N':>5} {'serial':>8} " + " ".join(f"{f'L={s}':>8}" for s in splits)
                 + f" {'auto L':>6} {'best/serial':>11}")  # fmt: skip
     rows = []
@@ -197,7 +199,8 @@ def run_split(args, device, samples, batches) -> list[dict]:
 
             args_ = (state, actions, goal, None, params, None, out)
             serial = functools.partial(model._launch, *args_)  # called with the stream
-            row = {"B": b, "N": n, "H": h, "serial_ms": _kernel_ms(serial, device, reps)}
+            row = {"B": b, "N": n, "H": h, "clock": clock}
+            row["serial_ms"] = _kernel_ms(serial, device, reps)
             for s in splits:
                 split = functools.partial(hpar.launch, model, *args_, steps=s)
                 row[f"L{s}_ms"] = _kernel_ms(split, device, reps)
