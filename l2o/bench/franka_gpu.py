@@ -26,7 +26,7 @@ def add_gpu_arguments(p) -> None:
     """Options of the rollout-kernel choice (every mode) and of ``learned`` mode."""
     p.add_argument("--rollout", choices=["serial", "horizon"], default="serial",
                    help="the Warp model's rollout kernels (dynamics rollout: one thread per "
-                   "sample, or per sample and step)")  # fmt: skip
+                   "sample, or the horizon split over threads as well)")  # fmt: skip
     p.add_argument("--checkpoint", default=None,
                    help="learned mode: the learned_residual rule's trained weights (default: "
                    "an untrained network of --width, random initial weights)")  # fmt: skip
