@@ -205,11 +205,11 @@ def hpar_sum_kernel(step_cost: wp.array3d(dtype=float), cost_out: wp.array2d(dty
 
 
 def steps_per_thread(b: int, n: int, h: int, device: torch.device) -> int:
-    """Steps L each thread walks: on CUDA the fewest that still give every resident thread
-    slot of the GPU (2048 per multiprocessor) a thread, so small B x N spread the horizon
-    over threads (L = 1: one step each) while large ones keep the serial kernel's layout
-    without the re-run integration; on the CPU, whose Warp threads run one after another,
-    the whole horizon (L = H)."""
+    """Steps L each thread walks: on CUDA the fewest that keep B x N x H / L threads within
+    the GPU's resident thread slots (2048 per multiprocessor), so small B x N spread the
+    horizon over threads (L = 1: one step each) while large ones, which fill the GPU
+    anyway, come back to the serial kernel's layout without re-run steps; on the CPU,
+    whose Warp threads run one after another, the whole horizon (L = H)."""
     if device.type != "cuda":
         return max(h, 1)
     slots = 2048 * wp.get_device(_wp_device(device)).sm_count
