@@ -19,12 +19,16 @@ environments together (median of ``--reps`` steps after ``--warmup``):
   (``clone_outputs=False``), and as the bare graph replay; its peer is the eager
   controller step with the same model (not the torch reference).
 
+The ``--rollout`` option (the Warp model's rollout kernels, every mode) and the
+``learned`` and ``split`` modes are described in :mod:`l2o.bench.franka_gpu`.
+
 The torch peer is skipped where B x N exceeds ``--peer-max`` (it takes minutes per step
 there on a CPU). Throughput is reported as state-steps per second, B N H / step time.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import platform
@@ -44,9 +48,11 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", default="1,128", help="environment batch sizes B")
     p.add_argument("--horizon", type=int, default=30, help="H")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
-    p.add_argument("--mode", choices=["auto", "controller", "kernel", "rollout", "graph"],
-                   default="auto", help="whole controller step, a minimal torch MPPI step (no "
-                   "tensordict), the rollout alone, or the controller step as one CUDA graph")  # fmt: skip
+    p.add_argument("--mode", default="auto",
+                   choices=["auto", "controller", "kernel", "rollout", "graph", "learned", "split"],
+                   help="whole controller step, a minimal torch MPPI step (no "
+                   "tensordict), the rollout alone, or the controller step as one CUDA graph; "
+                   "learned and split: see l2o.bench.franka_gpu")  # fmt: skip
     p.add_argument("--reps", type=int, default=20, help="timed steps per cell")
     p.add_argument("--warmup", type=int, default=3, help="untimed steps per cell")
     p.add_argument("--peer-max", type=int, default=4096,
@@ -55,6 +61,9 @@ def add_arguments(p) -> None:
     p.add_argument("--profile", action="store_true",
                    help="per-stage breakdown of the controller step (l2o.bench.profile)")  # fmt: skip
     p.add_argument("--out", help="write the results as JSON here")
+    from l2o.bench.franka_gpu import add_gpu_arguments
+
+    add_gpu_arguments(p)
 
 
 def _sync(device: torch.device) -> None:
@@ -98,10 +107,10 @@ def _problem(b: int, device):
     return state.to(device), goal.to(device)
 
 
-def time_controller(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+def time_controller(backend: str, n, b, h, device, reps: int, warmup: int, rollout="serial"):
     import torch
 
-    controller, td = _franka_controller(backend, n, b, h, device)
+    controller, td = _franka_controller(backend, n, b, h, device, rollout)
 
     def step():
         controller(td)
@@ -110,15 +119,16 @@ def time_controller(backend: str, n: int, b: int, h: int, device, reps: int, war
         return _median_step(step, reps, warmup, device)
 
 
-def _franka_controller(backend: str, n: int, b: int, h: int, device):
-    """The Franka Reacher's controller and a (B,) TensorDict of start states and goals."""
+def _franka_controller(backend: str, n: int, b: int, h: int, device, rollout: str = "serial"):
+    """The Franka Reacher's controller and a (B,) TensorDict of start states and goals
+    (``rollout``: the Warp model's rollout kernels)."""
     import torch
 
     from l2o.api import build_controller
 
     config = {
         "task": {"name": "franka_reacher"},
-        "dynamics": {"name": backend},
+        "dynamics": {"name": backend, **({"rollout": rollout} if backend == "franka" else {})},
         "controller": {"num_samples": n, "horizon": h},
         "device": str(device),
     }
@@ -131,7 +141,7 @@ def _franka_controller(backend: str, n: int, b: int, h: int, device):
     return controller, td.to(device)
 
 
-def time_graph(n: int, b: int, h: int, device, reps: int, warmup: int) -> dict:
+def time_graph(n: int, b: int, h: int, device, reps: int, warmup: int, rollout="serial") -> dict:
     """Graph mode's four timings of one cell (seconds per step, medians): ``graph`` the
     graphed controller as a drop-in module, ``graph_cpu`` its process CPU time,
     ``noclone`` the same without output copies, ``replay`` the bare graph replay, and
@@ -140,7 +150,7 @@ def time_graph(n: int, b: int, h: int, device, reps: int, warmup: int) -> dict:
 
     from l2o.cuda_graph import CudaGraphController
 
-    controller, td = _franka_controller("franka", n, b, h, device)
+    controller, td = _franka_controller("franka", n, b, h, device, rollout)
     graphed = CudaGraphController(controller)
     noclone = CudaGraphController(controller, clone_outputs=False)
     tds = {name: td.clone() for name in ("eager", "graph", "noclone")}
@@ -158,7 +168,8 @@ def time_graph(n: int, b: int, h: int, device, reps: int, warmup: int) -> dict:
 def run_graph(args, device, samples, batches) -> list[dict]:
     """Graph mode's table (see :func:`time_graph`)."""
     h = args.horizon
-    logger.info("Franka MPC step, H=%d, graph mode, device %s (%s)", h, device, _machine(device))
+    logger.info("Franka MPC step, H=%d, graph mode, rollout %s, device %s (%s)", h, args.rollout,
+                device, _machine(device))  # fmt: skip
     logger.info(
         f"{'B':>5} {'N':>5} {'graph ms':>9} {'(cpu ms)':>9} {'noclone':>8} {'replay':>8} "
         f"{'eager ms':>9} {'speed-up':>8} {'graph Gstate/s':>15}"
@@ -167,11 +178,12 @@ def run_graph(args, device, samples, batches) -> list[dict]:
     for b in batches:
         for n in samples:
             reps = max(3, args.reps if b * n <= 8192 else args.reps // 4)
-            t = time_graph(n, b, h, device, reps, args.warmup)
+            t = time_graph(n, b, h, device, reps, args.warmup, args.rollout)
             row = {
                 "B": b,
                 "N": n,
                 "H": h,
+                "rollout": args.rollout,
                 "graph_ms": 1e3 * t["graph"],
                 "graph_cpu_ms": 1e3 * t["graph_cpu"],
                 "graph_noclone_ms": 1e3 * t["noclone"],
@@ -190,13 +202,17 @@ def run_graph(args, device, samples, batches) -> list[dict]:
     return rows
 
 
-def time_kernel(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+def time_kernel(backend: str, n: int, b: int, h: int, device, reps, warmup, rollout="serial"):
     import torch
 
     from l2o.costs.franka import default_reacher_cost
-    from l2o.dynamics.franka import FrankaDynamics, FrankaTorchDynamics
+    from l2o.dynamics.franka import FrankaConfig, FrankaDynamics, FrankaTorchDynamics
 
-    model = FrankaDynamics() if backend == "franka" else FrankaTorchDynamics()
+    model = (
+        FrankaDynamics(FrankaConfig(rollout=rollout))
+        if backend == "franka"
+        else FrankaTorchDynamics()
+    )
     cost = default_reacher_cost()
     state, goal = _problem(b, device)
     context = {"goal": goal}
@@ -218,13 +234,17 @@ def time_kernel(backend: str, n: int, b: int, h: int, device, reps: int, warmup:
         return _median_step(step, reps, warmup, device)
 
 
-def time_rollout(backend: str, n: int, b: int, h: int, device, reps: int, warmup: int):
+def time_rollout(backend: str, n: int, b: int, h: int, device, reps, warmup, rollout="serial"):
     import torch
 
     from l2o.costs.franka import default_reacher_cost
-    from l2o.dynamics.franka import FrankaDynamics, FrankaTorchDynamics
+    from l2o.dynamics.franka import FrankaConfig, FrankaDynamics, FrankaTorchDynamics
 
-    model = FrankaDynamics() if backend == "franka" else FrankaTorchDynamics()
+    model = (
+        FrankaDynamics(FrankaConfig(rollout=rollout))
+        if backend == "franka"
+        else FrankaTorchDynamics()
+    )
     cost = default_reacher_cost()
     state, goal = _problem(b, device)
     context = {"goal": goal}
@@ -278,14 +298,21 @@ def run(args) -> int:
             logger.error("--mode graph needs a CUDA device (--device cuda), got %s", device)
             return 1
         return _finish(args, mode, device, run_graph(args, device, samples, batches))
+    if mode in ("learned", "split"):
+        from l2o.bench.franka_gpu import run_learned, run_split
+
+        runner = run_learned if mode == "learned" else run_split
+        return _finish(args, mode, device, runner(args, device, samples, batches))
     timer = {"controller": time_controller, "kernel": time_kernel, "rollout": time_rollout}[mode]
+    timer = functools.partial(timer, rollout=args.rollout)
     h = args.horizon
     rows = []
     header = (
         f"{'B':>5} {'N':>5} {'warp ms':>9} {'(cpu ms)':>9} {'torch ms':>10} {'speed-up':>8} "
         f"{'warp Gstate/s':>14}"
     )
-    logger.info("Franka MPC step, H=%d, %s mode, device %s (%s)", h, mode, device, _machine(device))
+    logger.info("Franka MPC step, H=%d, %s mode, rollout %s, device %s (%s)", h, mode,
+                args.rollout, device, _machine(device))  # fmt: skip
     logger.info(header)
     for b in batches:
         for n in samples:
@@ -299,6 +326,7 @@ def run(args) -> int:
                 "B": b,
                 "N": n,
                 "H": h,
+                "rollout": args.rollout,
                 "warp_ms": 1e3 * warp_s,
                 "warp_cpu_ms": 1e3 * warp_cpu_s,
                 "torch_ms": None if torch_s is None else 1e3 * torch_s,
