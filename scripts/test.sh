@@ -2,7 +2,8 @@
 # Fresh-machine test command (the README's second command; .ci/run calls exactly this).
 # Creates .venv, installs l2o with the CPU build of torch pinned by constraints.txt, the
 # example plugins, then runs the linters, the test suite, the plugins' own tests and the
-# documentation build (mkdocs build --strict: a broken link or reference fails it).
+# documentation build (mkdocs build --strict: a broken link or reference fails it), and
+# last the suite again on the dependency floors (scripts/test_floors.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m venv .venv
@@ -25,3 +26,7 @@ if [ -f .ci/plugins.sh ]; then
   bash .ci/plugins.sh test
 fi
 python -m mkdocs build --strict --quiet --site-dir "$(mktemp -d)"
+if [ -z "${L2O_SKIP_FLOORS:-}" ]; then
+  deactivate
+  bash scripts/test_floors.sh
+fi
