@@ -224,3 +224,27 @@ def test_recorded_launch_swaps_its_inputs(torch_model, problem):
     states = model.rollout(state[:1], actions[:1, :5])
     torch.testing.assert_close(states, torch_model.rollout(state[:1], actions[:1, :5]),
                                rtol=1e-4, atol=1e-4)  # fmt: skip
+
+
+@pytest.mark.parametrize("threads", [2, 3, 7])
+def test_split_cpu_launch_is_bit_identical(problem, threads):
+    """A CPU launch split into sample chunks run from several threads gives the single
+    launch's costs and states bit for bit (each thread reads and writes only its sample)."""
+    state, actions, context = problem
+    cost = WeightedSum(all_terms(), [1.0, 2.0, 0.5, 3.0, 1.5])
+    single = FrankaDynamics(FrankaConfig(cpu_threads=1))
+    split = FrankaDynamics(FrankaConfig(cpu_threads=threads, cpu_min_chunk=1))
+    assert len(split.cpu_chunks(B, N)) == threads
+    g = torch.Generator().manual_seed(2)
+    for step in range(2):  # the second call replays the recorded launches
+        acts = actions + 0.5 * step * torch.randn(actions.shape, generator=g)
+        want = single.rollout_cost(state, acts, cost, context)
+        assert torch.equal(split.rollout_cost(state, acts, cost, context), want)
+        assert torch.equal(split.rollout(state, acts), single.rollout(state, acts))
+
+
+def test_cpu_chunks_cover_the_samples_in_order():
+    model = FrankaDynamics(FrankaConfig(cpu_threads=4, cpu_min_chunk=100))
+    assert model.cpu_chunks(1, 1000) == [(0, 250), (250, 500), (500, 750), (750, 1000)]
+    assert model.cpu_chunks(2, 100) == [(0, 50), (50, 100)]  # 200 threads: 2 chunks
+    assert model.cpu_chunks(1, 99) == [(0, 99)]  # too few to split

@@ -21,7 +21,10 @@ Both read the robot from the packaged MJCF (:func:`l2o.robots.panda.load_panda`)
 
 from __future__ import annotations
 
+import functools
 import logging
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -60,12 +63,25 @@ class FrankaConfig:
     """Last step of the STORM schedule, s."""
     cuda_graph: bool = True
     """On CUDA, capture the rollout kernel in a CUDA graph per input shape and replay it."""
+    cpu_threads: int = 0
+    """On the CPU, split the rollout kernel's launch into this many contiguous chunks of
+    the samples, launched concurrently from a thread pool (Warp runs one launch's threads
+    serially on one core and releases the GIL while it runs); 0: the usable cores."""
+    cpu_min_chunk: int = 256
+    """Fewest (environment, sample) threads per chunk of a split CPU launch: smaller
+    launches are split into fewer chunks (a hand-off to a pool thread costs ~50 us)."""
 
     def __post_init__(self):
         if self.dt <= 0 or self.max_dt <= 0:
             raise ConfigError(f"dt and max_dt must be > 0, got {self.dt}, {self.max_dt}")
         if self.uniform_steps < 0:
             raise ConfigError(f"uniform_steps must be >= 0, got {self.uniform_steps}")
+        if self.cpu_threads < 0:
+            raise ConfigError(
+                f"cpu_threads must be >= 0 (0: the usable cores), got {self.cpu_threads}"
+            )
+        if self.cpu_min_chunk < 1:
+            raise ConfigError(f"cpu_min_chunk must be >= 1, got {self.cpu_min_chunk}")
         bounds = (
             self.max_acceleration
             if isinstance(self.max_acceleration, list)
@@ -307,47 +323,17 @@ class FrankaDynamics(_FrankaBase):
             return wp.from_torch(t, return_ctype=True)
 
         if device.type == "cpu":
-            # A recorded launch per shape, its array arguments swapped each call: saves
-            # Warp's argument checks and packing (most of a small launch's host time).
-            key = (b, n, h, compute_cost, use_rot, states_out is not None)
-            swapped = {
+            shared = {
                 0: arr(state),
-                1: arr(actions),
-                7: arr(goal) if compute_cost else c["dummy2"],
-                8: arr(goal_quat) if use_rot else c["dummy2"],
+                7: arr(goal) if compute_cost else None,
+                8: arr(goal_quat) if use_rot else None,
                 9: arr(params),
-                13: arr(states_out) if states_out is not None else c["dummy4"],
-                14: arr(cost_out) if compute_cost else c["dummy2"],
             }
-            cmd = self._launches.get(key)
-            if cmd is None:
-                inputs = [
-                    swapped[0],
-                    swapped[1],
-                    self._dts_array(h, device, dts),
-                    c["offsets"],
-                    c["alphas"],
-                    c["ee"],
-                    c["limits"],
-                    swapped[7],
-                    swapped[8],
-                    swapped[9],
-                    int(compute_cost),
-                    int(use_rot),
-                    int(states_out is not None),
-                    swapped[13],
-                    swapped[14],
-                ]
-                cmd = wp.launch(
-                    self._k.rollout_kernel, dim=(b, n), inputs=inputs, device="cpu",
-                    record_cmd=True,
-                )  # fmt: skip
-                self._launches[key] = cmd
-            else:
-                for index, value in swapped.items():
-                    if not isinstance(value, wp.array):  # the placeholders never change
-                        cmd.set_param_at_index_from_ctype(index, value)
-            cmd.launch()
+            # the outputs are written in place, so they must be used as they are
+            per_sample = {1: actions.to(f32).contiguous(), 13: states_out, 14: cost_out}
+            keep.append(per_sample[1])
+            flags = (compute_cost, use_rot, states_out is not None)
+            self._cpu_launch(c, self._dts_array(h, device, dts), shared, per_sample, flags)
             return
 
         wp.launch(
@@ -373,6 +359,69 @@ class FrankaDynamics(_FrankaBase):
             device=_wp_device(device),
             stream=stream if stream is not None else _wp_stream(device),
         )
+
+    def cpu_chunks(self, b: int, n: int) -> list[tuple[int, int]]:
+        """The sample ranges [lo, hi) of a CPU launch over (B, N) threads: up to
+        ``cpu_threads`` contiguous chunks of at least ``cpu_min_chunk`` threads each."""
+        threads = self.config.cpu_threads or _usable_cores()
+        k = max(1, min(threads, (b * n) // self.config.cpu_min_chunk, n))
+        bounds = [(i * n) // k for i in range(k + 1)]
+        return list(zip(bounds[:-1], bounds[1:], strict=True))
+
+    def _cpu_launch(self, c: dict, dts, shared: dict, per_sample: dict, flags: tuple) -> None:
+        """Launch the rollout kernel on the CPU, split over sample chunks (:meth:`cpu_chunks`).
+
+        Each chunk is a launch recorded once per shape (``wp.launch(..., record_cmd=True)``)
+        over views ``[:, lo:hi]`` of the per-sample tensors (argument index -> tensor, None
+        where unused), its array arguments swapped on later calls: that skips Warp's
+        argument checks and packing, most of a small launch's host time. Every thread reads
+        and writes only its own sample, so the result does not depend on the split.
+        """
+        import warp as wp
+
+        actions = per_sample[1]
+        b, n, h, _ = actions.shape
+        chunks = self.cpu_chunks(b, n)
+        key = (b, n, h, *flags, len(chunks))
+        cmds = self._launches.get(key)
+        placeholder = {7: c["dummy2"], 8: c["dummy2"], 13: c["dummy4"], 14: c["dummy2"]}
+        if cmds is None:
+            cmds = []
+            for lo, hi in chunks:
+                args = dict(shared)
+                for index, t in per_sample.items():
+                    args[index] = None if t is None else _view(t, lo, hi)
+                args = {i: placeholder[i] if v is None else v for i, v in args.items()}
+                inputs = [
+                    args[0], args[1], dts, c["offsets"], c["alphas"], c["ee"], c["limits"],
+                    args[7], args[8], args[9], *(int(f) for f in flags), args[13], args[14],
+                ]  # fmt: skip
+                cmds.append(
+                    wp.launch(
+                        self._k.rollout_kernel,
+                        dim=(b, hi - lo),
+                        inputs=inputs,
+                        device="cpu",
+                        record_cmd=True,
+                    )  # fmt: skip
+                )
+            self._launches[key] = cmds
+        else:
+            for cmd, (lo, hi) in zip(cmds, chunks, strict=True):
+                for index, value in shared.items():
+                    if value is not None:
+                        cmd.set_param_at_index_from_ctype(index, value)
+                for index, t in per_sample.items():
+                    if t is not None:
+                        cmd.set_param_at_index_from_ctype(index, _view(t, lo, hi))
+        if len(cmds) == 1:
+            cmds[0].launch()
+            return
+        pool = _launch_pool()
+        futures = [pool.submit(cmd.launch) for cmd in cmds[1:]]
+        cmds[0].launch()
+        for f in futures:
+            f.result()
 
     def _dts_array(self, horizon: int, device, dts: torch.Tensor):
         """The (H,) step lengths as a cached warp array (``dts`` stays alive in the cache)."""
@@ -438,6 +487,28 @@ class FrankaDynamics(_FrankaBase):
         self._graphs[key] = g
         logger.debug("captured a CUDA graph for %s", key)
         return g
+
+
+def _view(t: torch.Tensor, lo: int, hi: int):
+    """Warp descriptor of samples [lo, hi) of a (B, N, ...) tensor (a strided view)."""
+    import warp as wp
+
+    return wp.from_torch(t[:, lo:hi], return_ctype=True)
+
+
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+@functools.cache
+def _launch_pool() -> ThreadPoolExecutor:
+    """The threads that run split CPU launches (made once per process, on first use)."""
+    return ThreadPoolExecutor(
+        max_workers=max(1, _usable_cores() - 1), thread_name_prefix="l2o-warp"
+    )
 
 
 def _wp_device(device: torch.device) -> str:
