@@ -186,7 +186,8 @@ class FrankaDynamics(_FrankaBase):
         self._graphs: dict[tuple, dict] = {}
         self._fused: dict[int, tuple] = {}
         self._side_streams: dict[str, tuple] = {}
-        self._launches: dict[tuple, object] = {}
+        self._launches: dict[tuple, list] = {}
+        self._chunks: dict[tuple, list] = {}
 
     # -- constant inputs, per device ----------------------------------------------------
     def _constants(self, device: torch.device) -> dict:
@@ -323,17 +324,19 @@ class FrankaDynamics(_FrankaBase):
             return wp.from_torch(t, return_ctype=True)
 
         if device.type == "cpu":
-            shared = {
-                0: arr(state),
-                7: arr(goal) if compute_cost else None,
-                8: arr(goal_quat) if use_rot else None,
-                9: arr(params),
+            # inputs as float32 contiguous tensors (kept alive by ``tensors`` until the
+            # launch returns); the outputs are written in place, so they are used as they are
+            tensors = {
+                0: state.to(f32).contiguous(),
+                1: actions.to(f32).contiguous(),
+                7: goal.to(f32).contiguous() if compute_cost else None,
+                8: goal_quat.to(f32).contiguous() if use_rot else None,
+                9: params.to(f32).contiguous(),
+                13: states_out,
+                14: cost_out,
             }
-            # the outputs are written in place, so they must be used as they are
-            per_sample = {1: actions.to(f32).contiguous(), 13: states_out, 14: cost_out}
-            keep.append(per_sample[1])
             flags = (compute_cost, use_rot, states_out is not None)
-            self._cpu_launch(c, self._dts_array(h, device, dts), shared, per_sample, flags)
+            self._cpu_launch(c, self._dts_array(h, device, dts), tensors, flags)
             return
 
         wp.launch(
@@ -368,58 +371,51 @@ class FrankaDynamics(_FrankaBase):
         bounds = [(i * n) // k for i in range(k + 1)]
         return list(zip(bounds[:-1], bounds[1:], strict=True))
 
-    def _cpu_launch(self, c: dict, dts, shared: dict, per_sample: dict, flags: tuple) -> None:
+    def _cpu_launch(self, c: dict, dts, tensors: dict, flags: tuple) -> None:
         """Launch the rollout kernel on the CPU, split over sample chunks (:meth:`cpu_chunks`).
 
-        Each chunk is a launch recorded once per shape (``wp.launch(..., record_cmd=True)``)
-        over views ``[:, lo:hi]`` of the per-sample tensors (argument index -> tensor, None
-        where unused), its array arguments swapped on later calls: that skips Warp's
+        ``tensors`` maps the kernel's array argument indices to float32 tensors (None where
+        unused); the per-sample ones (actions, states, costs) are (B, N, ...), each chunk
+        gets their view ``[:, lo:hi]``. Each chunk is a launch recorded once per shape
+        (``wp.launch(..., record_cmd=True)``), its array arguments swapped on later calls
+        only where the tensor's address, shape or strides changed: that skips Warp's
         argument checks and packing, most of a small launch's host time. Every thread reads
         and writes only its own sample, so the result does not depend on the split.
         """
         import warp as wp
 
-        actions = per_sample[1]
-        b, n, h, _ = actions.shape
-        chunks = self.cpu_chunks(b, n)
+        b, n, h, _ = tensors[1].shape
+        chunks = self._chunks.get((b, n))
+        if chunks is None:
+            chunks = self._chunks[b, n] = self.cpu_chunks(b, n)
         key = (b, n, h, *flags, len(chunks))
         cmds = self._launches.get(key)
-        placeholder = {7: c["dummy2"], 8: c["dummy2"], 13: c["dummy4"], 14: c["dummy2"]}
         if cmds is None:
-            cmds = []
+            cmds = self._launches[key] = []
+            placeholder = {7: c["dummy2"], 8: c["dummy2"], 13: c["dummy4"], 14: c["dummy2"]}
             for lo, hi in chunks:
-                args = dict(shared)
-                for index, t in per_sample.items():
-                    args[index] = None if t is None else _view(t, lo, hi)
-                args = {i: placeholder[i] if v is None else v for i, v in args.items()}
+                slots: dict[int, tuple] = {}
+                args = {i: placeholder.get(i) for i in tensors}
+                args.update(_swapped(tensors, lo, hi, slots))
                 inputs = [
                     args[0], args[1], dts, c["offsets"], c["alphas"], c["ee"], c["limits"],
                     args[7], args[8], args[9], *(int(f) for f in flags), args[13], args[14],
                 ]  # fmt: skip
-                cmds.append(
-                    wp.launch(
-                        self._k.rollout_kernel,
-                        dim=(b, hi - lo),
-                        inputs=inputs,
-                        device="cpu",
-                        record_cmd=True,
-                    )  # fmt: skip
-                )
-            self._launches[key] = cmds
+                cmd = wp.launch(
+                    self._k.rollout_kernel, dim=(b, hi - lo), inputs=inputs, device="cpu",
+                    record_cmd=True,
+                )  # fmt: skip
+                cmds.append((cmd, lo, hi, slots))
         else:
-            for cmd, (lo, hi) in zip(cmds, chunks, strict=True):
-                for index, value in shared.items():
-                    if value is not None:
-                        cmd.set_param_at_index_from_ctype(index, value)
-                for index, t in per_sample.items():
-                    if t is not None:
-                        cmd.set_param_at_index_from_ctype(index, _view(t, lo, hi))
+            for cmd, lo, hi, slots in cmds:
+                for index, value in _swapped(tensors, lo, hi, slots).items():
+                    cmd.set_param_at_index_from_ctype(index, value)
         if len(cmds) == 1:
-            cmds[0].launch()
+            cmds[0][0].launch()
             return
         pool = _launch_pool()
-        futures = [pool.submit(cmd.launch) for cmd in cmds[1:]]
-        cmds[0].launch()
+        futures = [pool.submit(cmd.launch) for cmd, *_ in cmds[1:]]
+        cmds[0][0].launch()
         for f in futures:
             f.result()
 
@@ -489,13 +485,30 @@ class FrankaDynamics(_FrankaBase):
         return g
 
 
-def _view(t: torch.Tensor, lo: int, hi: int):
-    """Warp descriptor of samples [lo, hi) of a (B, N, ...) tensor (a strided view)."""
+#: the rollout kernel's (B, N, ...) array arguments (actions, states_out, cost_out): a split
+#: CPU launch passes each chunk its samples' view
+_PER_SAMPLE = (1, 13, 14)
+
+
+def _swapped(tensors: dict, lo: int, hi: int, slots: dict) -> dict:
+    """Descriptors of the tensors (index -> tensor or None) whose address, shape or strides
+    differ from the last ones passed (``slots``, updated), per-sample ones sliced to
+    samples [lo, hi)."""
     import warp as wp
 
-    return wp.from_torch(t[:, lo:hi], return_ctype=True)
+    out = {}
+    for index, t in tensors.items():
+        if t is None:
+            continue
+        layout = (t.data_ptr(), t.shape, t.stride())
+        if slots.get(index) != layout:
+            source = t[:, lo:hi] if index in _PER_SAMPLE else t
+            out[index] = wp.from_torch(source, return_ctype=True)
+            slots[index] = layout
+    return out
 
 
+@functools.cache
 def _usable_cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
