@@ -54,6 +54,9 @@ def add_arguments(p) -> None:
     p.add_argument("--no-peer", action="store_true", help="skip the torch reference")
     p.add_argument("--profile", action="store_true",
                    help="per-stage breakdown of the controller step (l2o.bench.profile)")  # fmt: skip
+    p.add_argument("--cpu-threads", type=int, default=0,
+                   help="the Warp model's cpu_threads (chunks of a CPU launch run concurrently; "
+                   "0: the usable cores, 1: one launch)")  # fmt: skip
     p.add_argument("--out", help="write the results as JSON here")
 
 
@@ -68,20 +71,38 @@ def _median_step(step, reps: int, warmup: int, device: torch.device) -> float:
     for _ in range(warmup):
         step()
     _sync(device)
-    times, cpu = [], []
+    times, cpu, thread = [], [], []
     for _ in range(reps):
-        start, start_cpu = time.perf_counter(), time.process_time()
+        start, start_cpu, start_thread = (
+            time.perf_counter(),
+            time.process_time(),
+            time.thread_time(),
+        )
         step()
         _sync(device)
         times.append(time.perf_counter() - start)
         cpu.append(time.process_time() - start_cpu)
+        thread.append(time.thread_time() - start_thread)
     _LAST_CPU[0] = statistics.median(cpu)
+    _LAST_THREAD[0] = statistics.median(thread)
     return statistics.median(times)
 
 
 #: process CPU time of the last timed cell (median per step): on a shared machine this is
 #: what the step costs when it is not descheduled
 _LAST_CPU = [0.0]
+#: CPU time of the calling thread alone, same cell: with the rollout split over cores
+#: (``--cpu-threads``) it leaves out the pool threads' chunks, so it is a lower bound of
+#: the step's wall time on free cores (it omits the hand-off's wake-up latency)
+_LAST_THREAD = [0.0]
+#: Floating-point operations (add, sub, mul, div, sqrt; min/max/abs not counted) of one
+#: state-step of the fused rollout kernel with the reacher's cost (no orientation term),
+#: counted from ``l2o/kernels/franka_warp.py``: per joint 4 (integration) + 31 (rotate_cs) +
+#: 20 (limit, stop, effort, smoothness terms) and 54 (its FK link), then 15 (end effector)
+#: + 9 (distance) + 5 (goal term, time, sums): 7 x 109 + 29 = 792.
+FLOPS_PER_STATE_STEP = 792
+#: the Warp model's ``cpu_threads`` (``--cpu-threads``), set by :func:`run`
+_CPU_THREADS = [0]
 
 
 def _problem(b: int, device):
@@ -118,7 +139,9 @@ def _franka_controller(backend: str, n: int, b: int, h: int, device):
 
     config = {
         "task": {"name": "franka_reacher"},
-        "dynamics": {"name": backend},
+        "dynamics": {"name": backend}
+        if backend != "franka"
+        else {"name": backend, "cpu_threads": _CPU_THREADS[0]},
         "controller": {"num_samples": n, "horizon": h},
         "device": str(device),
     }
@@ -194,9 +217,8 @@ def time_kernel(backend: str, n: int, b: int, h: int, device, reps: int, warmup:
     import torch
 
     from l2o.costs.franka import default_reacher_cost
-    from l2o.dynamics.franka import FrankaDynamics, FrankaTorchDynamics
 
-    model = FrankaDynamics() if backend == "franka" else FrankaTorchDynamics()
+    model = _model(backend)
     cost = default_reacher_cost()
     state, goal = _problem(b, device)
     context = {"goal": goal}
@@ -222,9 +244,8 @@ def time_rollout(backend: str, n: int, b: int, h: int, device, reps: int, warmup
     import torch
 
     from l2o.costs.franka import default_reacher_cost
-    from l2o.dynamics.franka import FrankaDynamics, FrankaTorchDynamics
 
-    model = FrankaDynamics() if backend == "franka" else FrankaTorchDynamics()
+    model = _model(backend)
     cost = default_reacher_cost()
     state, goal = _problem(b, device)
     context = {"goal": goal}
@@ -236,6 +257,14 @@ def time_rollout(backend: str, n: int, b: int, h: int, device, reps: int, warmup
 
     with torch.no_grad():
         return _median_step(step, reps, warmup, device)
+
+
+def _model(backend: str):
+    from l2o.dynamics.franka import FrankaConfig, FrankaDynamics, FrankaTorchDynamics
+
+    if backend == "franka":
+        return FrankaDynamics(FrankaConfig(cpu_threads=_CPU_THREADS[0]))
+    return FrankaTorchDynamics()
 
 
 def _machine(device: torch.device) -> str:
@@ -264,6 +293,7 @@ def run(args) -> int:
             mode = "controller"
         except ImportError:
             mode = "kernel"
+    _CPU_THREADS[0] = args.cpu_threads
     samples = [int(v) for v in str(args.samples).split(",")]
     batches = [int(v) for v in str(args.batch).split(",")]
     if args.profile:
@@ -282,8 +312,9 @@ def run(args) -> int:
     h = args.horizon
     rows = []
     header = (
-        f"{'B':>5} {'N':>5} {'warp ms':>9} {'(cpu ms)':>9} {'torch ms':>10} {'speed-up':>8} "
-        f"{'warp Gstate/s':>14}"
+        f"{'B':>5} {'N':>5} {'warp ms':>9} {'(cpu ms)':>9} {'(thread)':>9} {'torch ms':>10} "
+        f"{'speed-up':>8} "
+        f"{'warp Gstate/s':>14} {'warp GFLOP/s':>13}"
     )
     logger.info("Franka MPC step, H=%d, %s mode, device %s (%s)", h, mode, device, _machine(device))
     logger.info(header)
@@ -291,7 +322,7 @@ def run(args) -> int:
         for n in samples:
             reps = max(3, args.reps if b * n <= 8192 else args.reps // 4)
             warp_s = timer("franka", n, b, h, device, reps, args.warmup)
-            warp_cpu_s = _LAST_CPU[0]
+            warp_cpu_s, warp_thread_s = _LAST_CPU[0], _LAST_THREAD[0]
             torch_s = None
             if not args.no_peer and b * n <= args.peer_max:
                 torch_s = timer("franka_torch", n, b, h, device, max(3, reps // 5), 1)
@@ -301,16 +332,19 @@ def run(args) -> int:
                 "H": h,
                 "warp_ms": 1e3 * warp_s,
                 "warp_cpu_ms": 1e3 * warp_cpu_s,
+                "warp_thread_ms": 1e3 * warp_thread_s,
                 "torch_ms": None if torch_s is None else 1e3 * torch_s,
                 "speedup": None if torch_s is None else torch_s / warp_s,
                 "warp_state_steps_per_s": b * n * h / warp_s,
+                "warp_gflop_per_s": b * n * h * FLOPS_PER_STATE_STEP / warp_s / 1e9,
             }
             rows.append(row)
             t = "skipped" if torch_s is None else f"{1e3 * torch_s:.2f}"
             s = "" if torch_s is None else f"{torch_s / warp_s:.1f}x"
             logger.info(
-                f"{b:>5} {n:>5} {1e3 * warp_s:>9.3f} {1e3 * warp_cpu_s:>9.3f} {t:>10} {s:>8} "
-                f"{b * n * h / warp_s / 1e9:>14.4f}"
+                f"{b:>5} {n:>5} {1e3 * warp_s:>9.3f} {1e3 * warp_cpu_s:>9.3f} "
+                f"{1e3 * warp_thread_s:>9.3f} {t:>10} {s:>8} "
+                f"{b * n * h / warp_s / 1e9:>14.4f} {row['warp_gflop_per_s']:>13.2f}"
             )
     return _finish(args, mode, device, rows)
 
@@ -326,6 +360,7 @@ def _finish(args, mode: str, device: torch.device, rows: list[dict]) -> int:
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(),
+        "cpu_threads": args.cpu_threads,
         "rows": rows,
     }
     try:

@@ -8,7 +8,10 @@ the mean, clipped, plus the extra candidates), ``rollout`` (the model's rollout 
 (the next warm start) and ``write`` (the TensorDict outputs). ``host`` is the whole
 ``forward`` call's time less the stages' sum: Python and dispatch overhead between them.
 Each figure is the median over the timed steps; on a CPU it is process CPU time (what a
-stage costs when it is not descheduled), on CUDA wall time after a synchronisation.
+stage costs when it is not descheduled: all threads together, so a rollout split over
+cores costs as much as a single launch), on CUDA wall time after a synchronisation. The
+``*_wall`` figures are wall time on both (on a CPU they show a split rollout's gain, and
+include time the process was descheduled).
 """
 
 from __future__ import annotations
@@ -23,19 +26,23 @@ STAGES = ("episodes", "sample", "candidates", "rollout", "update", "action", "sh
 
 
 def _clock(device: torch.device):
+    """A clock returning (stage time, wall time): (wall, wall) on CUDA after a
+    synchronisation, (process CPU time, wall) on a CPU."""
     if device.type == "cuda":
 
-        def now() -> float:
+        def now() -> tuple[float, float]:
             torch.cuda.synchronize(device)
-            return time.perf_counter()
+            t = time.perf_counter()
+            return t, t
 
         return now
-    return time.process_time
+    return lambda: (time.process_time(), time.perf_counter())
 
 
 def profile_step(controller, td, reps: int, warmup: int) -> dict[str, float]:
     """Median seconds per stage of one step (:data:`STAGES`), plus ``forward`` (the whole
-    call), ``host`` (forward less the stages) and ``aten_ops`` (ATen calls per step)."""
+    call), ``host`` (forward less the stages), ``forward_wall`` and ``rollout_wall`` (wall
+    time of the call and of its rollout) and ``aten_ops`` (ATen calls per step)."""
     from tensordict import TensorDict
 
     from l2o.mpc_step import Distribution
@@ -89,10 +96,13 @@ def profile_step(controller, td, reps: int, warmup: int) -> dict[str, float]:
         for _ in range(reps):
             start = now()
             controller(td)
-            times["forward"].append(now() - start)
+            end = now()
+            times["forward"].append(end[0] - start[0])
+            times["forward_wall"].append(end[1] - start[1])
             marks = staged()
             for name, a, b in zip(STAGES, marks, marks[1:]):
-                times[name].append(b - a)
+                times[name].append(b[0] - a[0])
+            times["rollout_wall"].append(marks[4][1] - marks[3][1])
         from torch.profiler import ProfilerActivity, profile
 
         with profile(activities=[ProfilerActivity.CPU]) as prof:
@@ -106,7 +116,10 @@ def profile_step(controller, td, reps: int, warmup: int) -> dict[str, float]:
 def run_profile(args, device, samples, batches, make_controller, log) -> list[dict]:
     """The ``--profile`` table: one row per (B, N), stage times in ms and their shares."""
     head = " ".join(f"{s:>10}" for s in (*STAGES, "host"))
-    log(f"{'B':>5} {'N':>5} {'step ms':>9} {head} {'non-rollout':>11} {'aten ops':>8}")
+    log(
+        f"{'B':>5} {'N':>5} {'step ms':>9} {head} {'non-rollout':>11} {'aten ops':>8} "
+        f"{'wall ms':>9} {'rollout wall':>12} {'non-rollout wall':>16}"
+    )
     rows = []
     for b in batches:
         for n in samples:
@@ -117,10 +130,15 @@ def run_profile(args, device, samples, batches, make_controller, log) -> list[di
             row.update({f"{s}_ms": 1e3 * t[s] for s in (*STAGES, "host")})
             row["non_rollout_share"] = 1.0 - t["rollout"] / t["forward"]
             row["aten_ops"] = t["aten_ops"]
+            row["forward_wall_ms"] = 1e3 * t["forward_wall"]
+            row["rollout_wall_ms"] = 1e3 * t["rollout_wall"]
+            row["non_rollout_share_wall"] = 1.0 - t["rollout_wall"] / t["forward_wall"]
             rows.append(row)
             cells = " ".join(f"{1e3 * t[s]:>10.3f}" for s in (*STAGES, "host"))
             log(
                 f"{b:>5} {n:>5} {row['forward_ms']:>9.3f} {cells} "
-                f"{100 * row['non_rollout_share']:>10.1f}% {row['aten_ops']:>8}"
+                f"{100 * row['non_rollout_share']:>10.1f}% {row['aten_ops']:>8} "
+                f"{row['forward_wall_ms']:>9.3f} {row['rollout_wall_ms']:>12.3f} "
+                f"{100 * row['non_rollout_share_wall']:>15.1f}%"
             )
     return rows

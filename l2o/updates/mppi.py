@@ -45,9 +45,10 @@ def softmax_weights(
     # all -inf and its weights NaN; such a row uses the costs less its minimum finite cost
     # (the best sample's logit is then 0). Selected per row on the device, so other rows
     # keep their exact weights.
-    low = torch.where(finite, costs, torch.full_like(costs, torch.inf)).amin(-1, keepdim=True)
+    low = torch.where(finite, costs, torch.inf).amin(-1, keepdim=True)
     shifted = -(costs - low) / temperature
-    overflow = (finite & ~torch.isfinite(logits)).any(-1, keepdim=True)
+    # a finite cost's logit is never NaN (temperature > 0), so non-finite means infinite
+    overflow = (finite & torch.isinf(logits)).any(-1, keepdim=True)
     return torch.softmax(torch.where(overflow, shifted, logits), dim=-1)
 
 
