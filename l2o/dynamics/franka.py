@@ -69,7 +69,8 @@ class FrankaConfig:
     serially on one core and releases the GIL while it runs); 0: the usable cores."""
     cpu_min_chunk: int = 256
     """Fewest (environment, sample) threads per chunk of a split CPU launch: smaller
-    launches are split into fewer chunks (a hand-off to a pool thread costs ~50 us)."""
+    launches are split into fewer chunks (handing a chunk to a pool thread has a fixed
+    cost, more than a small chunk's work)."""
 
     def __post_init__(self):
         if self.dt <= 0 or self.max_dt <= 0:
