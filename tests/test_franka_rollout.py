@@ -248,3 +248,34 @@ def test_cpu_chunks_cover_the_samples_in_order():
     assert model.cpu_chunks(1, 1000) == [(0, 250), (250, 500), (500, 750), (750, 1000)]
     assert model.cpu_chunks(2, 100) == [(0, 50), (50, 100)]  # 200 threads: 2 chunks
     assert model.cpu_chunks(1, 99) == [(0, 99)]  # too few to split
+
+
+def test_bad_cpu_split_settings_are_config_errors():
+    from l2o.config import ConfigError
+
+    with pytest.raises(ConfigError, match="cpu_threads"):
+        FrankaConfig(cpu_threads=-1)
+    with pytest.raises(ConfigError, match="cpu_min_chunk"):
+        FrankaConfig(cpu_min_chunk=0)
+
+
+def test_split_cpu_launch_in_a_forked_child(problem):
+    """A child forked after the parent made its launch pool makes its own (the parent's pool
+    threads do not exist there) and gets the same costs."""
+    import multiprocessing
+
+    state, actions, context = problem
+    cost = WeightedSum(all_terms(), [1.0, 2.0, 0.5, 3.0, 1.5])
+    model = FrankaDynamics(FrankaConfig(cpu_threads=2, cpu_min_chunk=1))
+    want = model.rollout_cost(state, actions, cost, context)  # the pool exists now
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.SimpleQueue()
+
+    def child():  # forked: nothing is pickled but the result
+        queue.put(model.rollout_cost(state, actions, cost, context).tolist())
+
+    process = ctx.Process(target=child)
+    process.start()
+    process.join(120)
+    assert process.exitcode == 0
+    assert torch.equal(torch.tensor(queue.get()), want)

@@ -525,6 +525,10 @@ def _launch_pool() -> ThreadPoolExecutor:
     )
 
 
+# a forked child has none of the parent's pool threads: it makes its own pool
+os.register_at_fork(after_in_child=_launch_pool.cache_clear)
+
+
 def _wp_device(device: torch.device) -> str:
     device = torch.device(device)
     if device.type == "cuda":
