@@ -44,15 +44,22 @@ def torch_model():
 
 @pytest.fixture(scope="module")
 def problem(warp_model):
+    return _problem_of(N)
+
+
+def _problem_of(n: int):
+    """Start states (B, 22), actions (B, n, H, 7) and goals, seeded."""
+    from l2o.robots.panda import load_panda
+
     g = torch.Generator().manual_seed(0)
-    r = warp_model.robot
+    r = load_panda()
     lo, hi = torch.tensor(r.q_min).float(), torch.tensor(r.q_max).float()
     state = torch.zeros(B, 22)
     # near and beyond the limits, so the limit terms are active for some samples
     state[:, :7] = lo + (hi - lo) * torch.rand(B, 7, generator=g) * 1.1 - 0.05 * (hi - lo)
     state[:, 7:14] = 2.0 * torch.randn(B, 7, generator=g)
     state[:, 21] = torch.rand(B, generator=g)
-    actions = 6.0 * torch.randn(B, N, H, 7, generator=g)  # beyond the +-5 bound: clamped
+    actions = 6.0 * torch.randn(B, n, H, 7, generator=g)  # beyond the +-5 bound: clamped
     goal = torch.tensor([0.5, 0.1, 0.4]) + 0.2 * torch.randn(B, 3, generator=g)
     goal_quat = torch.nn.functional.normalize(torch.randn(B, 4, generator=g), dim=-1)
     context = TensorDict({"goal": goal, "goal_quat": goal_quat}, batch_size=[B])
@@ -279,3 +286,26 @@ def test_split_cpu_launch_in_a_forked_child(problem):
     process.join(120)
     assert process.exitcode == 0
     assert torch.equal(torch.tensor(queue.get()), want)
+
+
+@pytest.mark.parametrize("n", [64, 65, 71])
+def test_lanes_kernel_is_bit_identical_to_the_scalar_kernel(n):
+    """The CPU's 8-samples-per-thread kernel (costs without orientation) gives the scalar
+    kernel's costs bit for bit, for sample counts around its lane count and split into
+    uneven chunks, and close to the torch reference."""
+    from l2o.costs.franka import default_reacher_cost
+
+    state, actions, context = _problem_of(n)
+    acts = actions
+    cost = default_reacher_cost()
+    scalar = FrankaDynamics(FrankaConfig(cpu_lanes=False, cpu_threads=1))
+    want = scalar.rollout_cost(state, acts, cost, context)
+    for threads in (1, 3):
+        lanes = FrankaDynamics(FrankaConfig(cpu_threads=threads, cpu_min_chunk=1))
+        if threads > 1:  # chunk bounds at whole groups of samples
+            assert [lo % 8 for lo, _ in lanes.cpu_chunks(B, n, 8)] == [0] * threads
+        for _ in range(2):  # recorded, then replayed
+            assert torch.equal(lanes.rollout_cost(state, acts, cost, context), want)
+        assert any(key[-1] for key in lanes._launches)  # the lanes kernel ran
+    ref = FrankaTorchDynamics().rollout_cost(state, acts, cost, context)
+    torch.testing.assert_close(want, ref, rtol=1e-4, atol=1e-2)

@@ -67,6 +67,10 @@ class FrankaConfig:
     """On the CPU, split the rollout kernel's launch into this many contiguous chunks of
     the samples, launched concurrently from a thread pool (Warp runs one launch's threads
     serially on one core and releases the GIL while it runs); 0: the usable cores."""
+    cpu_lanes: bool = True
+    """On the CPU, roll out 8 samples per kernel thread in vector form where the kernel
+    has that form (costs of Franka terms without orientation, no states): the same floats,
+    fewer instructions per sample."""
     cpu_min_chunk: int = 256
     """Fewest (environment, sample) threads per chunk of a split CPU launch: smaller
     launches are split into fewer chunks (handing a chunk to a pool thread has a fixed
@@ -364,12 +368,14 @@ class FrankaDynamics(_FrankaBase):
             stream=stream if stream is not None else _wp_stream(device),
         )
 
-    def cpu_chunks(self, b: int, n: int) -> list[tuple[int, int]]:
+    def cpu_chunks(self, b: int, n: int, align: int = 1) -> list[tuple[int, int]]:
         """The sample ranges [lo, hi) of a CPU launch over (B, N) threads: up to
-        ``cpu_threads`` contiguous chunks of at least ``cpu_min_chunk`` threads each."""
+        ``cpu_threads`` contiguous chunks of at least ``cpu_min_chunk`` threads each, their
+        bounds multiples of ``align`` (but the last)."""
         threads = self.config.cpu_threads or _usable_cores()
-        k = max(1, min(threads, (b * n) // self.config.cpu_min_chunk, n))
-        bounds = [(i * n) // k for i in range(k + 1)]
+        groups = -(-n // align)
+        k = max(1, min(threads, (b * n) // self.config.cpu_min_chunk, groups))
+        bounds = [min(n, align * ((i * groups) // k)) for i in range(k + 1)]
         return list(zip(bounds[:-1], bounds[1:], strict=True))
 
     def _cpu_launch(self, c: dict, dts, tensors: dict, flags: tuple) -> None:
@@ -381,36 +387,44 @@ class FrankaDynamics(_FrankaBase):
         (``wp.launch(..., record_cmd=True)``), its array arguments swapped on later calls
         only where the tensor's address, shape or strides changed: that skips Warp's
         argument checks and packing, most of a small launch's host time. Every thread reads
-        and writes only its own sample, so the result does not depend on the split.
+        and writes only its own sample, so the result does not depend on the split. Costs
+        without orientation and states use :func:`rollout_cost_lanes_kernel` (``cpu_lanes``):
+        the same floats, several samples per thread.
         """
         import warp as wp
 
         b, n, h, _ = tensors[1].shape
-        chunks = self._chunks.get((b, n))
+        width = self._k.LANES
+        # the lanes kernel rolls out whole groups of LANES samples: from 8 groups on, the
+        # last group's unused lanes cost less than the vector form saves
+        lanes = self.config.cpu_lanes and flags == (True, False, False) and n >= 8 * width
+        chunks = self._chunks.get((b, n, lanes))
         if chunks is None:
-            chunks = self._chunks[b, n] = self.cpu_chunks(b, n)
-        key = (b, n, h, *flags, len(chunks))
+            chunks = self._chunks[b, n, lanes] = self.cpu_chunks(b, n, width if lanes else 1)
+        key = (b, n, h, *flags, len(chunks), lanes)
         cmds = self._launches.get(key)
+        if lanes:  # rollout_cost_lanes_kernel's arguments: index in ``tensors`` or name
+            kernel, order = self._k.rollout_cost_lanes_kernel, _LANES_ORDER
+        else:
+            kernel, order = self._k.rollout_kernel, _SCALAR_ORDER
         if cmds is None:
             cmds = self._launches[key] = []
-            placeholder = {7: c["dummy2"], 8: c["dummy2"], 13: c["dummy4"], 14: c["dummy2"]}
+            fixed = {**c, "dts": dts, **{f"flag{i}": int(f) for i, f in enumerate(flags)}}
+            fixed.update({7: c["dummy2"], 8: c["dummy2"], 13: c["dummy4"], 14: c["dummy2"]})
             for lo, hi in chunks:
                 slots: dict[int, tuple] = {}
-                args = {i: placeholder.get(i) for i in tensors}
-                args.update(_swapped(tensors, lo, hi, slots))
-                inputs = [
-                    args[0], args[1], dts, c["offsets"], c["alphas"], c["ee"], c["limits"],
-                    args[7], args[8], args[9], *(int(f) for f in flags), args[13], args[14],
-                ]  # fmt: skip
+                args = {**fixed, **_swapped(tensors, lo, hi, slots)}
+                threads = -(-(hi - lo) // width) if lanes else hi - lo
                 cmd = wp.launch(
-                    self._k.rollout_kernel, dim=(b, hi - lo), inputs=inputs, device="cpu",
+                    kernel, dim=(b, threads), inputs=[args[i] for i in order], device="cpu",
                     record_cmd=True,
                 )  # fmt: skip
                 cmds.append((cmd, lo, hi, slots))
         else:
+            position = _POSITIONS[order]
             for cmd, lo, hi, slots in cmds:
                 for index, value in _swapped(tensors, lo, hi, slots).items():
-                    cmd.set_param_at_index_from_ctype(index, value)
+                    cmd.set_param_at_index_from_ctype(position[index], value)
         if len(cmds) == 1:
             cmds[0][0].launch()
             return
@@ -486,6 +500,12 @@ class FrankaDynamics(_FrankaBase):
         return g
 
 
+#: the arguments of the rollout kernels in order: indices into ``_cpu_launch``'s tensors
+#: (numbered as the scalar kernel's arguments), or names of constants
+_SCALAR_ORDER = (0, 1, "dts", "offsets", "alphas", "ee", "limits", 7, 8, 9,
+                 "flag0", "flag1", "flag2", 13, 14)  # fmt: skip
+_LANES_ORDER = (0, 1, "dts", "offsets", "alphas", "ee", "limits", 7, 9, 14)
+_POSITIONS = {order: {i: k for k, i in enumerate(order)} for order in (_SCALAR_ORDER, _LANES_ORDER)}
 #: the rollout kernel's (B, N, ...) array arguments (actions, states_out, cost_out): a split
 #: CPU launch passes each chunk its samples' view
 _PER_SAMPLE = (1, 13, 14)

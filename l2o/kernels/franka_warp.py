@@ -22,6 +22,10 @@ Conventions (shared with :mod:`l2o.robots.panda` and the torch reference):
   - smoothness: W_SMOOTH |ddq_h - ddq_{h-1}|^2 (h >= 1) + W_EFFORT |ddq_h|^2.
 
 Warp quaternions are (x, y, z, w); goal quaternions come in (w, x, y, z) like MuJoCo's.
+
+:func:`rollout_cost_lanes_kernel` is the same rollout and costs (no orientation term, no
+states) over ``LANES`` samples per thread, for the CPU, where Warp runs a launch's threads
+one after the other: same floats, fewer instructions per sample.
 """
 
 from __future__ import annotations
@@ -250,3 +254,176 @@ def rollout_kernel(
             total += c
     if compute_cost != 0:
         cost_out[b, n] = total
+
+
+#: samples per thread of :func:`rollout_cost_lanes_kernel` (one AVX register of floats)
+LANES = 8
+vec8 = wp.types.vector(length=LANES, dtype=wp.float32)
+lanes7 = wp.types.matrix(shape=(NUM_JOINTS, LANES), dtype=wp.float32)
+lanes9 = wp.types.matrix(shape=(9, LANES), dtype=wp.float32)
+lanes3 = wp.types.matrix(shape=(3, LANES), dtype=wp.float32)
+ivec8 = wp.types.vector(length=LANES, dtype=wp.int32)
+
+
+@wp.func
+def hinge8(x: vec8) -> vec8:
+    return wp.max(x, vec8())
+
+
+@wp.func
+def fill8(x: float) -> vec8:
+    return vec8(x, x, x, x, x, x, x, x)
+
+
+@wp.func
+def dh_link8(rot: lanes9, pos: lanes3, offset: wp.vec3, cs_alpha: wp.vec2, cq: vec8, sq: vec8):
+    """:func:`dh_link_cs` on LANES samples at once, the same operations in the same order:
+    ``rot`` (9, LANES) row-major entries, ``pos`` (3, LANES)."""
+    new_pos = lanes3()
+    for i in range(3):
+        r = rot[3 * i] * offset[0]
+        r = r + rot[3 * i + 1] * offset[1]
+        r = r + rot[3 * i + 2] * offset[2]
+        new_pos[i] = pos[i] + r
+    ca = cs_alpha[0]
+    sa = cs_alpha[1]
+    out = lanes9()
+    for i in range(3):
+        c0 = rot[3 * i]
+        r1 = rot[3 * i + 1]
+        r2 = rot[3 * i + 2]
+        c1 = r1 * ca + r2 * sa
+        c2 = r2 * ca - r1 * sa
+        out[3 * i] = wp.cw_mul(c0, cq) + wp.cw_mul(c1, sq)
+        out[3 * i + 1] = wp.cw_mul(c1, cq) - wp.cw_mul(c0, sq)
+        out[3 * i + 2] = c2
+    return out, new_pos
+
+
+@wp.kernel
+def rollout_cost_lanes_kernel(
+    state: wp.array2d(dtype=float),
+    actions: wp.array4d(dtype=float),
+    dts: wp.array(dtype=float),
+    offsets: wp.array(dtype=wp.vec3),
+    alphas: wp.array(dtype=wp.vec2),
+    ee: wp.array(dtype=wp.transform),
+    limits: wp.array2d(dtype=float),
+    goal: wp.array2d(dtype=float),
+    w: wp.array(dtype=float),
+    cost_out: wp.array2d(dtype=float),
+):
+    """:func:`rollout_kernel`'s costs (``compute_cost``, no orientation term, no states)
+    with LANES samples per thread: thread (b, g) rolls out samples LANES g .. LANES g +
+    LANES - 1 (past the last one: the last, again) in vector form, every operation the
+    scalar kernel's in the same order, so the costs are bit for bit the same.
+    ``cost_out`` (B, N); the other arguments as for :func:`rollout_kernel`.
+    """
+    b, group = wp.tid()
+    horizon = actions.shape[2]
+    last = actions.shape[1] - 1
+    idx = ivec8()
+    for k in range(LANES):
+        idx[k] = wp.min(LANES * group + k, last)
+    q = lanes7()
+    dq = lanes7()
+    ddq_prev = lanes7()
+    cq = lanes7()
+    sq = lanes7()
+    margin = w[QLIM_MARGIN]
+    vscale = w[VLIM_SCALE]
+    for j in range(NUM_JOINTS):
+        q0 = state[b, j]
+        q[j] = fill8(q0)
+        dq[j] = fill8(state[b, NUM_JOINTS + j])
+        cq[j] = fill8(wp.cos(q0))
+        sq[j] = fill8(wp.sin(q0))
+    t = state[b, 3 * NUM_JOINTS]
+    t_end = t
+    for h in range(horizon):
+        t_end += dts[h]
+    g = wp.vec3(goal[b, 0], goal[b, 1], goal[b, 2])
+    ee_p = wp.transform_get_translation(ee[0])
+    w_goal = w[W_GOAL]
+    w_qlim = w[W_QLIM]
+    w_vlim = w[W_VLIM]
+    w_stop = w[W_STOP]
+    a_stop = w[STOP_DECEL]
+    w_smooth = w[W_SMOOTH]
+    w_effort = w[W_EFFORT]
+    one = fill8(1.0)
+    total = vec8()
+    for h in range(horizon):
+        dt = dts[h]
+        t += dt
+        t_left = t_end - t
+        c = vec8()
+        for j in range(NUM_JOINTS):
+            a = vec8()
+            for k in range(LANES):
+                a[k] = actions[b, idx[k], h, j]
+            a = wp.min(wp.max(fill8(limits[0, j]), a), fill8(limits[1, j]))
+            v = dq[j] + a * dt
+            p = q[j] + v * dt
+            dq[j] = v
+            q[j] = p
+            delta = v * dt
+            d2 = wp.cw_mul(delta, delta)
+            sd = wp.cw_mul(
+                delta, one - wp.cw_mul(d2 / 6.0, one - wp.cw_mul(d2 / 20.0, one - d2 / 42.0))
+            )
+            cd = one - wp.cw_mul(d2 / 2.0, one - wp.cw_mul(d2 / 12.0, one - d2 / 30.0))
+            cc = cq[j]
+            ss = sq[j]
+            cn = wp.cw_mul(cc, cd) - wp.cw_mul(ss, sd)
+            sn = wp.cw_mul(ss, cd) + wp.cw_mul(cc, sd)
+            kk = fill8(1.5) - 0.5 * (wp.cw_mul(cn, cn) + wp.cw_mul(sn, sn))
+            cn = wp.cw_mul(cn, kk)
+            sn = wp.cw_mul(sn, kk)
+            # rare (a large step): sin and cos for the lanes past the polynomial's range
+            if wp.max(wp.abs(delta)) > 0.25:
+                for k in range(LANES):
+                    if wp.abs(delta[k]) > 0.25:
+                        cn[k] = wp.cos(p[k])
+                        sn[k] = wp.sin(p[k])
+            cq[j] = cn
+            sq[j] = sn
+            qhi = fill8(limits[3, j] - margin)
+            qlo = fill8(limits[2, j] + margin)
+            c = c + w_qlim * (hinge8(p - qhi) + hinge8(qlo - p))
+            av = wp.abs(v)
+            c = c + w_vlim * hinge8(av - fill8(vscale * limits[4, j]))
+            over = hinge8(av - fill8(a_stop * t_left))
+            c = c + wp.cw_mul(w_stop * over, over)
+            c = c + wp.cw_mul(w_effort * a, a)
+            if h > 0:
+                da = a - ddq_prev[j]
+                c = c + wp.cw_mul(w_smooth * da, da)
+            ddq_prev[j] = a
+        rot = lanes9()
+        rot[0] = one
+        rot[4] = one
+        rot[8] = one
+        pos = lanes3()
+        for j in range(NUM_JOINTS):
+            rot, pos = dh_link8(rot, pos, offsets[j], alphas[j], cq[j], sq[j])
+        wg = w_goal
+        if h == horizon - 1:
+            wg += w[W_GOAL_TERMINAL]
+        ex = lanes3()
+        for i in range(3):
+            r = rot[3 * i] * ee_p[0]
+            r = r + rot[3 * i + 1] * ee_p[1]
+            r = r + rot[3 * i + 2] * ee_p[2]
+            ex[i] = pos[i] + r
+        # wp.length's sum of squares, in its order
+        dx = ex[0] - fill8(g[0])
+        dy = ex[1] - fill8(g[1])
+        dz = ex[2] - fill8(g[2])
+        sq_len = wp.cw_mul(dx, dx)
+        sq_len = sq_len + wp.cw_mul(dy, dy)
+        sq_len = sq_len + wp.cw_mul(dz, dz)
+        for k in range(LANES):
+            total[k] = total[k] + (c[k] + wg * wp.sqrt(sq_len[k]))
+    for k in range(LANES):
+        cost_out[b, idx[k]] = total[k]
