@@ -44,15 +44,22 @@ def torch_model():
 
 @pytest.fixture(scope="module")
 def problem(warp_model):
+    return _problem_of(N)
+
+
+def _problem_of(n: int):
+    """Start states (B, 22), actions (B, n, H, 7) and goals, seeded."""
+    from l2o.robots.panda import load_panda
+
     g = torch.Generator().manual_seed(0)
-    r = warp_model.robot
+    r = load_panda()
     lo, hi = torch.tensor(r.q_min).float(), torch.tensor(r.q_max).float()
     state = torch.zeros(B, 22)
     # near and beyond the limits, so the limit terms are active for some samples
     state[:, :7] = lo + (hi - lo) * torch.rand(B, 7, generator=g) * 1.1 - 0.05 * (hi - lo)
     state[:, 7:14] = 2.0 * torch.randn(B, 7, generator=g)
     state[:, 21] = torch.rand(B, generator=g)
-    actions = 6.0 * torch.randn(B, N, H, 7, generator=g)  # beyond the +-5 bound: clamped
+    actions = 6.0 * torch.randn(B, n, H, 7, generator=g)  # beyond the +-5 bound: clamped
     goal = torch.tensor([0.5, 0.1, 0.4]) + 0.2 * torch.randn(B, 3, generator=g)
     goal_quat = torch.nn.functional.normalize(torch.randn(B, 4, generator=g), dim=-1)
     context = TensorDict({"goal": goal, "goal_quat": goal_quat}, batch_size=[B])
@@ -224,3 +231,81 @@ def test_recorded_launch_swaps_its_inputs(torch_model, problem):
     states = model.rollout(state[:1], actions[:1, :5])
     torch.testing.assert_close(states, torch_model.rollout(state[:1], actions[:1, :5]),
                                rtol=1e-4, atol=1e-4)  # fmt: skip
+
+
+@pytest.mark.parametrize("threads", [2, 3, 7])
+def test_split_cpu_launch_is_bit_identical(problem, threads):
+    """A CPU launch split into sample chunks run from several threads gives the single
+    launch's costs and states bit for bit (each thread reads and writes only its sample)."""
+    state, actions, context = problem
+    cost = WeightedSum(all_terms(), [1.0, 2.0, 0.5, 3.0, 1.5])
+    single = FrankaDynamics(FrankaConfig(cpu_threads=1))
+    split = FrankaDynamics(FrankaConfig(cpu_threads=threads, cpu_min_chunk=1))
+    assert len(split.cpu_chunks(B, N)) == threads
+    g = torch.Generator().manual_seed(2)
+    for step in range(2):  # the second call replays the recorded launches
+        acts = actions + 0.5 * step * torch.randn(actions.shape, generator=g)
+        want = single.rollout_cost(state, acts, cost, context)
+        assert torch.equal(split.rollout_cost(state, acts, cost, context), want)
+        assert torch.equal(split.rollout(state, acts), single.rollout(state, acts))
+
+
+def test_cpu_chunks_cover_the_samples_in_order():
+    model = FrankaDynamics(FrankaConfig(cpu_threads=4, cpu_min_chunk=100))
+    assert model.cpu_chunks(1, 1000) == [(0, 250), (250, 500), (500, 750), (750, 1000)]
+    assert model.cpu_chunks(2, 100) == [(0, 50), (50, 100)]  # 200 threads: 2 chunks
+    assert model.cpu_chunks(1, 99) == [(0, 99)]  # too few to split
+
+
+def test_bad_cpu_split_settings_are_config_errors():
+    from l2o.config import ConfigError
+
+    with pytest.raises(ConfigError, match="cpu_threads"):
+        FrankaConfig(cpu_threads=-1)
+    with pytest.raises(ConfigError, match="cpu_min_chunk"):
+        FrankaConfig(cpu_min_chunk=0)
+
+
+def test_split_cpu_launch_in_a_forked_child(problem):
+    """A child forked after the parent made its launch pool makes its own (the parent's pool
+    threads do not exist there) and gets the same costs."""
+    import multiprocessing
+
+    state, actions, context = problem
+    cost = WeightedSum(all_terms(), [1.0, 2.0, 0.5, 3.0, 1.5])
+    model = FrankaDynamics(FrankaConfig(cpu_threads=2, cpu_min_chunk=1))
+    want = model.rollout_cost(state, actions, cost, context)  # the pool exists now
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.SimpleQueue()
+
+    def child():  # forked: nothing is pickled but the result
+        queue.put(model.rollout_cost(state, actions, cost, context).tolist())
+
+    process = ctx.Process(target=child)
+    process.start()
+    process.join(120)
+    assert process.exitcode == 0
+    assert torch.equal(torch.tensor(queue.get()), want)
+
+
+@pytest.mark.parametrize("n", [64, 65, 71])
+def test_lanes_kernel_is_bit_identical_to_the_scalar_kernel(n):
+    """The CPU's 8-samples-per-thread kernel (costs without orientation) gives the scalar
+    kernel's costs bit for bit, for sample counts around its lane count and split into
+    uneven chunks, and close to the torch reference."""
+    from l2o.costs.franka import default_reacher_cost
+
+    state, actions, context = _problem_of(n)
+    acts = actions
+    cost = default_reacher_cost()
+    scalar = FrankaDynamics(FrankaConfig(cpu_lanes=False, cpu_threads=1))
+    want = scalar.rollout_cost(state, acts, cost, context)
+    for threads in (1, 3):
+        lanes = FrankaDynamics(FrankaConfig(cpu_threads=threads, cpu_min_chunk=1))
+        if threads > 1:  # chunk bounds at whole groups of samples
+            assert [lo % 8 for lo, _ in lanes.cpu_chunks(B, n, 8)] == [0] * threads
+        for _ in range(2):  # recorded, then replayed
+            assert torch.equal(lanes.rollout_cost(state, acts, cost, context), want)
+        assert any(key[-1] for key in lanes._launches)  # the lanes kernel ran
+    ref = FrankaTorchDynamics().rollout_cost(state, acts, cost, context)
+    torch.testing.assert_close(want, ref, rtol=1e-4, atol=1e-2)

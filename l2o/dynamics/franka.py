@@ -21,7 +21,10 @@ Both read the robot from the packaged MJCF (:func:`l2o.robots.panda.load_panda`)
 
 from __future__ import annotations
 
+import functools
 import logging
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -64,12 +67,30 @@ class FrankaConfig:
     """Rollout kernels of the Warp model (the torch reference ignores it): one thread per
     sample walking the horizon, or the horizon split over threads as well, then summed
     (:mod:`l2o.kernels.franka_warp_hpar`: same states, costs equal up to float32 rounding)."""
+    cpu_threads: int = 0
+    """On the CPU, split the rollout kernel's launch into this many contiguous chunks of
+    the samples, launched concurrently from a thread pool (Warp runs one launch's threads
+    serially on one core and releases the GIL while it runs); 0: the usable cores."""
+    cpu_lanes: bool = True
+    """On the CPU, roll out 8 samples per kernel thread in vector form where the kernel
+    has that form (costs of Franka terms without orientation, no states): the same floats,
+    fewer instructions per sample."""
+    cpu_min_chunk: int = 256
+    """Fewest (environment, sample) threads per chunk of a split CPU launch: smaller
+    launches are split into fewer chunks (handing a chunk to a pool thread has a fixed
+    cost, more than a small chunk's work)."""
 
     def __post_init__(self):
         if self.dt <= 0 or self.max_dt <= 0:
             raise ConfigError(f"dt and max_dt must be > 0, got {self.dt}, {self.max_dt}")
         if self.uniform_steps < 0:
             raise ConfigError(f"uniform_steps must be >= 0, got {self.uniform_steps}")
+        if self.cpu_threads < 0:
+            raise ConfigError(
+                f"cpu_threads must be >= 0 (0: the usable cores), got {self.cpu_threads}"
+            )
+        if self.cpu_min_chunk < 1:
+            raise ConfigError(f"cpu_min_chunk must be >= 1, got {self.cpu_min_chunk}")
         bounds = (
             self.max_acceleration
             if isinstance(self.max_acceleration, list)
@@ -174,7 +195,8 @@ class FrankaDynamics(_FrankaBase):
         self._graphs: dict[tuple, dict] = {}
         self._fused: dict[int, tuple] = {}
         self._side_streams: dict[str, tuple] = {}
-        self._launches: dict[tuple, object] = {}
+        self._launches: dict[tuple, list] = {}
+        self._chunks: dict[tuple, list] = {}
 
     # -- constant inputs, per device ----------------------------------------------------
     def _constants(self, device: torch.device) -> dict:
@@ -317,47 +339,19 @@ class FrankaDynamics(_FrankaBase):
             return wp.from_torch(t, return_ctype=True)
 
         if device.type == "cpu":
-            # A recorded launch per shape, its array arguments swapped each call: saves
-            # Warp's argument checks and packing (most of a small launch's host time).
-            key = (b, n, h, compute_cost, use_rot, states_out is not None)
-            swapped = {
-                0: arr(state),
-                1: arr(actions),
-                7: arr(goal) if compute_cost else c["dummy2"],
-                8: arr(goal_quat) if use_rot else c["dummy2"],
-                9: arr(params),
-                13: arr(states_out) if states_out is not None else c["dummy4"],
-                14: arr(cost_out) if compute_cost else c["dummy2"],
+            # inputs as float32 contiguous tensors (kept alive by ``tensors`` until the
+            # launch returns); the outputs are written in place, so they are used as they are
+            tensors = {
+                0: state.to(f32).contiguous(),
+                1: actions.to(f32).contiguous(),
+                7: goal.to(f32).contiguous() if compute_cost else None,
+                8: goal_quat.to(f32).contiguous() if use_rot else None,
+                9: params.to(f32).contiguous(),
+                13: states_out,
+                14: cost_out,
             }
-            cmd = self._launches.get(key)
-            if cmd is None:
-                inputs = [
-                    swapped[0],
-                    swapped[1],
-                    self._dts_array(h, device, dts),
-                    c["offsets"],
-                    c["alphas"],
-                    c["ee"],
-                    c["limits"],
-                    swapped[7],
-                    swapped[8],
-                    swapped[9],
-                    int(compute_cost),
-                    int(use_rot),
-                    int(states_out is not None),
-                    swapped[13],
-                    swapped[14],
-                ]
-                cmd = wp.launch(
-                    self._k.rollout_kernel, dim=(b, n), inputs=inputs, device="cpu",
-                    record_cmd=True,
-                )  # fmt: skip
-                self._launches[key] = cmd
-            else:
-                for index, value in swapped.items():
-                    if not isinstance(value, wp.array):  # the placeholders never change
-                        cmd.set_param_at_index_from_ctype(index, value)
-            cmd.launch()
+            flags = (compute_cost, use_rot, states_out is not None)
+            self._cpu_launch(c, self._dts_array(h, device, dts), tensors, flags)
             return
 
         wp.launch(
@@ -383,6 +377,72 @@ class FrankaDynamics(_FrankaBase):
             device=_wp_device(device),
             stream=stream if stream is not None else _wp_stream(device),
         )
+
+    def cpu_chunks(self, b: int, n: int, align: int = 1) -> list[tuple[int, int]]:
+        """The sample ranges [lo, hi) of a CPU launch over (B, N) threads: up to
+        ``cpu_threads`` contiguous chunks of at least ``cpu_min_chunk`` threads each, their
+        bounds multiples of ``align`` (but the last)."""
+        threads = self.config.cpu_threads or _usable_cores()
+        groups = -(-n // align)
+        k = max(1, min(threads, (b * n) // self.config.cpu_min_chunk, groups))
+        bounds = [min(n, align * ((i * groups) // k)) for i in range(k + 1)]
+        return list(zip(bounds[:-1], bounds[1:], strict=True))
+
+    def _cpu_launch(self, c: dict, dts, tensors: dict, flags: tuple) -> None:
+        """Launch the rollout kernel on the CPU, split over sample chunks (:meth:`cpu_chunks`).
+
+        ``tensors`` maps the kernel's array argument indices to float32 tensors (None where
+        unused); the per-sample ones (actions, states, costs) are (B, N, ...), each chunk
+        gets their view ``[:, lo:hi]``. Each chunk is a launch recorded once per shape
+        (``wp.launch(..., record_cmd=True)``), its array arguments swapped on later calls
+        only where the tensor's address, shape or strides changed: that skips Warp's
+        argument checks and packing, most of a small launch's host time. Every thread reads
+        and writes only its own sample, so the result does not depend on the split. Costs
+        without orientation and states use :func:`rollout_cost_lanes_kernel` (``cpu_lanes``):
+        the same floats, several samples per thread.
+        """
+        import warp as wp
+
+        b, n, h, _ = tensors[1].shape
+        width = self._k.LANES
+        # the lanes kernel rolls out whole groups of LANES samples: from 8 groups on, the
+        # last group's unused lanes cost less than the vector form saves
+        lanes = self.config.cpu_lanes and flags == (True, False, False) and n >= 8 * width
+        chunks = self._chunks.get((b, n, lanes))
+        if chunks is None:
+            chunks = self._chunks[b, n, lanes] = self.cpu_chunks(b, n, width if lanes else 1)
+        key = (b, n, h, *flags, len(chunks), lanes)
+        cmds = self._launches.get(key)
+        if lanes:  # rollout_cost_lanes_kernel's arguments: index in ``tensors`` or name
+            kernel, order = self._k.rollout_cost_lanes_kernel, _LANES_ORDER
+        else:
+            kernel, order = self._k.rollout_kernel, _SCALAR_ORDER
+        if cmds is None:
+            cmds = self._launches[key] = []
+            fixed = {**c, "dts": dts, **{f"flag{i}": int(f) for i, f in enumerate(flags)}}
+            fixed.update({7: c["dummy2"], 8: c["dummy2"], 13: c["dummy4"], 14: c["dummy2"]})
+            for lo, hi in chunks:
+                slots: dict[int, tuple] = {}
+                args = {**fixed, **_swapped(tensors, lo, hi, slots)}
+                threads = -(-(hi - lo) // width) if lanes else hi - lo
+                cmd = wp.launch(
+                    kernel, dim=(b, threads), inputs=[args[i] for i in order], device="cpu",
+                    record_cmd=True,
+                )  # fmt: skip
+                cmds.append((cmd, lo, hi, slots))
+        else:
+            position = _POSITIONS[order]
+            for cmd, lo, hi, slots in cmds:
+                for index, value in _swapped(tensors, lo, hi, slots).items():
+                    cmd.set_param_at_index_from_ctype(position[index], value)
+        if len(cmds) == 1:
+            cmds[0][0].launch()
+            return
+        pool = _launch_pool()
+        futures = [pool.submit(cmd.launch) for cmd, *_ in cmds[1:]]
+        cmds[0][0].launch()
+        for f in futures:
+            f.result()
 
     def _dts_array(self, horizon: int, device, dts: torch.Tensor):
         """The (H,) step lengths as a cached warp array (``dts`` stays alive in the cache)."""
@@ -448,6 +508,55 @@ class FrankaDynamics(_FrankaBase):
         self._graphs[key] = g
         logger.debug("captured a CUDA graph for %s", key)
         return g
+
+
+#: the arguments of the rollout kernels in order: indices into ``_cpu_launch``'s tensors
+#: (numbered as the scalar kernel's arguments), or names of constants
+_SCALAR_ORDER = (0, 1, "dts", "offsets", "alphas", "ee", "limits", 7, 8, 9,
+                 "flag0", "flag1", "flag2", 13, 14)  # fmt: skip
+_LANES_ORDER = (0, 1, "dts", "offsets", "alphas", "ee", "limits", 7, 9, 14)
+_POSITIONS = {order: {i: k for k, i in enumerate(order)} for order in (_SCALAR_ORDER, _LANES_ORDER)}
+#: the rollout kernel's (B, N, ...) array arguments (actions, states_out, cost_out): a split
+#: CPU launch passes each chunk its samples' view
+_PER_SAMPLE = (1, 13, 14)
+
+
+def _swapped(tensors: dict, lo: int, hi: int, slots: dict) -> dict:
+    """Descriptors of the tensors (index -> tensor or None) whose address, shape or strides
+    differ from the last ones passed (``slots``, updated), per-sample ones sliced to
+    samples [lo, hi)."""
+    import warp as wp
+
+    out = {}
+    for index, t in tensors.items():
+        if t is None:
+            continue
+        layout = (t.data_ptr(), t.shape, t.stride())
+        if slots.get(index) != layout:
+            source = t[:, lo:hi] if index in _PER_SAMPLE else t
+            out[index] = wp.from_torch(source, return_ctype=True)
+            slots[index] = layout
+    return out
+
+
+@functools.cache
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+@functools.cache
+def _launch_pool() -> ThreadPoolExecutor:
+    """The threads that run split CPU launches (made once per process, on first use)."""
+    return ThreadPoolExecutor(
+        max_workers=max(1, _usable_cores() - 1), thread_name_prefix="l2o-warp"
+    )
+
+
+# a forked child has none of the parent's pool threads: it makes its own pool
+os.register_at_fork(after_in_child=_launch_pool.cache_clear)
 
 
 def _wp_device(device: torch.device) -> str:
