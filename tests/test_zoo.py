@@ -259,14 +259,16 @@ def test_bench_rules_writes_cells_resumes_and_tabulates(tmp_path):
 
 
 def test_bench_rules_runs_a_learned_rule_only_at_its_trained_counts(tmp_path):
+    import json
+
     import yaml
 
     from l2o.cli import main
 
     run = tmp_path / "my_run"
     run.mkdir()
-    # An untrained network (no checkpoint) stands in for a trained one; the controller
-    # entry is ignored, so the learned rule shares the task's sample sets.
+    # An untrained network (no checkpoint) stands in for a trained one; it runs with the
+    # controller it was trained with, over the task's.
     entry = {"controller": {"noise_std": 1.0}, "update": {"name": "learned", "hidden": 8}}
     (run / "learned.yaml").write_text(yaml.safe_dump({"samples": {2: {"config": entry}}}))
     out = tmp_path / "bench"
@@ -278,3 +280,9 @@ def test_bench_rules_runs_a_learned_rule_only_at_its_trained_counts(tmp_path):
     assert sorted(p.name for p in (out / "learned-my_run").iterdir()) == ["N2"]
     assert sorted(p.name for p in (out / "mppi").iterdir()) == ["N2", "N4"]
     assert "| learned-my_run | - |" in (out / "rules.md").read_text()
+    cell = json.loads((out / "learned-my_run" / "N2" / "eval.json").read_text())
+    assert cell["controller"]["noise_std"] == 1.0
+    assert cell["controller"]["horizon"] == 30  # the rest is the task's
+    assert json.loads((out / "mppi" / "N2" / "eval.json").read_text())["controller"][
+        "noise_std"
+    ] == pytest.approx(5.0)

@@ -27,9 +27,19 @@ An entry's parameters are merged onto the shared config's ``update`` when it nam
 same rule (so MPPI keeps the task's cost normalisation) and replace it otherwise.
 
 A ``tuned`` file (relative to the presets file) gives per-N parameters in ``l2o tune``'s
-format; only its ``update`` entries are used, since the controller and sampler are the
-task's for every rule. A learned run's ``learned.yaml`` is read the same way, at the
-sample counts it was trained for.
+format (e.g. ``l2o tune TASK --presets`` output); only its ``update`` entries are used,
+since the controller and sampler are the task's for every rule. An entry's ``grid`` is
+``l2o tune``'s and is ignored here.
+
+A learned run's ``learned.yaml`` runs at the sample counts it was trained for, with the
+controller and sampler it was trained with (its ``controller``, ``sampler`` and ``update``
+entries over the shared config): a learned update is fitted to its training sampler's
+sample distribution, so its rows compare the learned rule in its own sampler with the
+classical rules in the task's.
+
+Cells run in this process, in ``--workers W`` worker processes, or on the Ray cluster at
+``--ray-address`` (:mod:`l2o.eval.cells`); each cell seeds its own episodes, so the files
+and the table's success columns are those of a serial run.
 """
 
 from __future__ import annotations
@@ -65,6 +75,25 @@ def add_arguments(p) -> None:
     p.add_argument("--split", default="test", help="test, validation or generalization")
     p.add_argument("--out", required=True, help="output directory (cells are resumed)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_backend_arguments(p)
+
+
+def add_backend_arguments(p) -> None:
+    """``--workers`` and ``--ray-address`` (shared with ``l2o tune``)."""
+    p.add_argument(
+        "--workers", type=int, default=1, help="worker processes running cells at once"
+    )
+    p.add_argument(
+        "--ray-address",
+        help="run the cells on this existing Ray cluster (e.g. auto, ray://host:10001)",
+    )
+
+
+def backend_of(args):
+    """The :class:`~l2o.eval.cells.CellBackend` of ``--workers`` / ``--ray-address``."""
+    from l2o.eval.cells import CellBackend
+
+    return CellBackend(getattr(args, "workers", 1) or 1, getattr(args, "ray_address", None))
 
 
 def classical_rules() -> list[str]:
@@ -83,8 +112,10 @@ def classical_rules() -> list[str]:
     return names
 
 
-def _update_of(entry: dict[str, Any], source: Path, n: int) -> dict[str, Any]:
-    """The ``update`` spec at N = n of a tune-format file's ``samples`` entry."""
+def _config_of(
+    entry: dict[str, Any], source: Path, n: int, keys: tuple[str, ...] = ("update",)
+) -> dict[str, Any]:
+    """The ``keys`` sections at N = n of a tune-format file's ``samples`` entry."""
     from l2o.eval.evaluate import resolve_file_paths
 
     per_n = entry.get("samples", {})
@@ -92,10 +123,19 @@ def _update_of(entry: dict[str, Any], source: Path, n: int) -> dict[str, Any]:
         have = ", ".join(str(k) for k in sorted(per_n))
         raise ConfigError(f"{source} has no parameters for {n} samples (has {have})")
     config = resolve_file_paths(per_n[n].get("config", {}), source.parent)
-    ignored = sorted(k for k in config if k != "update")
+    ignored = sorted(k for k in config if k not in keys)
     if ignored:
-        logger.info("%s N=%d: using only its update entries (ignoring %s)", source, n, ignored)
-    return dict(config.get("update", {}))
+        logger.info("%s N=%d: using only its %s entries (ignoring %s)", source, n, keys, ignored)
+    return {k: dict(config[k]) for k in keys if k in config}
+
+
+def _update_of(entry: dict[str, Any], source: Path, n: int) -> dict[str, Any]:
+    """The ``update`` spec at N = n of a tune-format file's ``samples`` entry."""
+    return _config_of(entry, source, n).get("update", {})
+
+
+#: The sections of a learned run's ``learned.yaml`` its cells take.
+LEARNED_KEYS = ("controller", "sampler", "update")
 
 
 def load_presets(path: str | Path | None) -> dict[str, Any]:
@@ -104,7 +144,8 @@ def load_presets(path: str | Path | None) -> dict[str, Any]:
 
 
 def rule_specs(args, samples: list[int]) -> dict[str, dict[int, dict[str, Any]]]:
-    """Rule name -> N -> the full ``update`` spec of that cell."""
+    """Rule name -> N -> that cell's config sections over the shared config: ``update``
+    (the full spec) and, for a learned run, its ``controller`` and ``sampler``."""
     presets: dict[str, Any] = {}
     base = Path(".")
     if args.presets:
@@ -129,6 +170,7 @@ def rule_specs(args, samples: list[int]) -> dict[str, dict[int, dict[str, Any]]]
                 f"--rules: unknown update rule {rule!r}; installed: {', '.join(installed)}"
             )
         tuned = params.pop("tuned", None)
+        params.pop("grid", None)  # l2o tune's search space, not a parameter
         per_n = params.pop("samples", None) or {}
         specs[name] = {}
         for n in samples:
@@ -136,7 +178,7 @@ def rule_specs(args, samples: list[int]) -> dict[str, dict[int, dict[str, Any]]]
             if tuned is not None:
                 path = Path(tuned) if Path(tuned).is_absolute() else base / tuned
                 spec = {**spec, **_update_of(load_yaml(path), path, n)}
-            specs[name][n] = spec
+            specs[name][n] = {"update": spec}
     for learned in args.learned:
         path = Path(learned)
         data = load_yaml(path)
@@ -144,19 +186,20 @@ def rule_specs(args, samples: list[int]) -> dict[str, dict[int, dict[str, Any]]]
         trained = [n for n in samples if n in data.get("samples", {})]
         if not trained:
             raise ConfigError(f"--learned: {path} has none of the sample counts {samples}")
-        specs[name] = {n: _update_of(data, path, n) for n in trained}
+        specs[name] = {n: _config_of(data, path, n, LEARNED_KEYS) for n in trained}
     return specs
 
 
 def cell_config(
-    shared: dict[str, Any], name: str, update: dict, n: int, episodes: int, split: str
+    shared: dict[str, Any], name: str, sections: dict, n: int, episodes: int, split: str
 ) -> dict[str, Any]:
-    """The raw config of one cell: the shared config with this rule, as a one-method eval."""
+    """The raw config of one cell: the shared config with this rule's ``sections`` (see
+    :func:`rule_specs`), as a one-method eval."""
     from l2o.api import merge
 
     # Merged as l2o merges configs: the shared update's parameters stay when the rule is
     # the same one (e.g. MPPI's cost normalisation), and are dropped when it is another.
-    raw = merge(shared, {"update": update})
+    raw = merge(shared, sections)
     raw["eval"] = {
         "samples": [n],
         "episodes": episodes,
@@ -183,6 +226,7 @@ def stale_keys(stored: dict, raw: dict, episodes: int, split: str) -> list[str]:
 
 
 def run_cell(raw: dict[str, Any], name: str, show_progress: bool, command: str) -> dict:
+    """One cell's eval.json (its rows plus the :data:`CELL_KEYS` it ran with)."""
     from l2o.api import experiment_config
     from l2o.eval.evaluate import evaluate
 
@@ -236,23 +280,29 @@ def rules_table(results: dict[str, Any]) -> str:
 
 def run(args) -> int:
     from l2o.api import load_config, merge
+    from l2o.eval.cells import Cell, run_cells
     from l2o.eval.report import plot
     from l2o.eval.samples import parse_samples
 
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
+    backend = backend_of(args)
     samples = parse_samples(args.samples)
     shared = load_config(args.task, list(args.overrides))
     shared_per_n = load_presets(args.presets).get("shared", {}) or {}
     specs = rule_specs(args, samples)
     out = Path(args.out)
     command = getattr(args, "command_line", "")
-    cells = []
+    # Progress bars of parallel cells would interleave: only a serial run shows one.
+    progress = not args.no_progress and not backend.parallel
+    cells: list[dict | None] = []
+    pending: list[Cell] = []
+    slots: list[int] = []
     for name, per_n in specs.items():
-        for n, update in per_n.items():
+        for n, sections in per_n.items():
             path = out / name / f"N{n}" / "eval.json"
-            per_n = merge(shared, shared_per_n.get(n) or {})
-            raw = cell_config(per_n, name, update, n, args.episodes, args.split)
+            per_n_shared = merge(shared, shared_per_n.get(n) or {})
+            raw = cell_config(per_n_shared, name, sections, n, args.episodes, args.split)
             if path.is_file():
                 stored = json.loads(path.read_text())
                 stale = stale_keys(stored, raw, args.episodes, args.split)
@@ -261,15 +311,20 @@ def run(args) -> int:
                     cells.append(stored)
                     continue
                 logger.warning("%s N=%d: rerunning %s (its %s differ)", name, n, path, stale)
-            result = run_cell(raw, name, not args.no_progress, command)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(result, indent=2))
-            cells.append(result)
-            row = result["rows"][0]
-            print(
-                f"{name} N={n}: success {100 * row['success_rate']:.1f}% "
-                f"({row['successes']}/{row['episodes']}), {row['step_time_ms']:.2f} ms/step"
-            )
+            slots.append(len(cells))
+            cells.append(None)
+            pending.append(Cell(path, run_cell, (raw, name, progress, command), f"{name} N={n}"))
+
+    def report(cell: Cell, result: dict) -> None:
+        row = result["rows"][0]
+        print(
+            f"{cell.label}: success {100 * row['success_rate']:.1f}% "
+            f"({row['successes']}/{row['episodes']}), {row['step_time_ms']:.2f} ms/step",
+            flush=True,
+        )
+
+    for slot, result in zip(slots, run_cells(pending, backend, report)):
+        cells[slot] = result
     results = combine(cells, command)
     out.mkdir(parents=True, exist_ok=True)
     (out / "rules.json").write_text(json.dumps(results, indent=2))
@@ -277,7 +332,8 @@ def run(args) -> int:
     note = (
         f"Task `{results['task_version']}`, {results['split']} seed {results['seed']}, "
         f"{cells[0]['rows'][0]['episodes']} episodes per cell, the same sampler and "
-        f"seed for every rule at each N. Command: `{command}`. Machine: {results['machine']}."
+        f"seed for every classical rule at each N (a learned rule: its own trained "
+        f"sampler). Command: `{command}`. Machine: {results['machine']}."
     )
     (out / "rules.md").write_text(table + "\n\n" + note + "\n")
     plot(results, out / "rules_success_vs_samples.png")
