@@ -80,9 +80,7 @@ def add_arguments(p) -> None:
 
 def add_backend_arguments(p) -> None:
     """``--workers`` and ``--ray-address`` (shared with ``l2o tune``)."""
-    p.add_argument(
-        "--workers", type=int, default=1, help="worker processes running cells at once"
-    )
+    p.add_argument("--workers", type=int, default=1, help="worker processes running cells at once")
     p.add_argument(
         "--ray-address",
         help="run the cells on this existing Ray cluster (e.g. auto, ray://host:10001)",

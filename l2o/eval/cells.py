@@ -15,8 +15,8 @@ an interrupted run loses only the cells in flight.
 Backends, chosen by :class:`CellBackend`:
 
 * ``workers = 1`` and no Ray address: every cell in this process, in order;
-* ``workers = W > 1``: a pool of W spawned worker processes (each with the parent's
-  torch thread count);
+* ``workers = W > 1``: a pool of W worker processes (each with the parent's torch
+  thread count);
 * ``ray_address``: one Ray task per cell on an existing cluster ("auto",
   "ray://host:10001"), one CPU each.
 """
@@ -29,9 +29,8 @@ import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from l2o.config import ConfigError
 
@@ -52,6 +51,10 @@ class Cell:
     """How the cell is named in messages."""
 
 
+def _default_start_method() -> str:
+    return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+
+
 @dataclass(frozen=True)
 class CellBackend:
     """Where cells run."""
@@ -60,6 +63,9 @@ class CellBackend:
     """W: worker processes running cells at once (1: in this process)."""
     ray_address: str | None = None
     """Address of an existing Ray cluster to run the cells on (one task per cell)."""
+    start_method: str = field(default_factory=_default_start_method)
+    """How worker processes start: "fork" where the platform has it (no re-import of
+    torch per worker; torch re-creates its thread pools in a forked child), else "spawn"."""
 
     def __post_init__(self):
         if self.workers < 1:
@@ -129,9 +135,7 @@ def _threads() -> int:
 
 
 def _run_pool(cells: Sequence[Cell], backend: CellBackend, done) -> None:
-    # Spawned, not forked: a forked copy of a process that already ran torch may deadlock
-    # in its thread pools.
-    context = multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context(backend.start_method)
     workers = min(backend.workers, len(cells))
     threads = _threads()
     with ProcessPoolExecutor(workers, mp_context=context) as pool:
