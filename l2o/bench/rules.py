@@ -295,7 +295,8 @@ def run(args) -> int:
     progress = not args.no_progress and not backend.parallel
     cells: list[dict | None] = []
     pending: list[Cell] = []
-    slots: list[int] = []
+    slots: list[int] = []  # pending[i]'s place in cells
+    sizes: list[int] = []  # pending[i]'s N
     for name, per_n in specs.items():
         for n, sections in per_n.items():
             path = out / name / f"N{n}" / "eval.json"
@@ -310,6 +311,7 @@ def run(args) -> int:
                     continue
                 logger.warning("%s N=%d: rerunning %s (its %s differ)", name, n, path, stale)
             slots.append(len(cells))
+            sizes.append(n)
             cells.append(None)
             pending.append(Cell(path, run_cell, (raw, name, progress, command), f"{name} N={n}"))
 
@@ -321,8 +323,12 @@ def run(args) -> int:
             flush=True,
         )
 
-    for slot, result in zip(slots, run_cells(pending, backend, report)):
-        cells[slot] = result
+    # Cheapest (fewest samples) first, so an interrupted run leaves whole columns; the
+    # table keeps the rules' order.
+    order = sorted(range(len(pending)), key=lambda i: sizes[i])
+    done = run_cells([pending[i] for i in order], backend, report)
+    for i, result in zip(order, done):
+        cells[slots[i]] = result
     results = combine(cells, command)
     out.mkdir(parents=True, exist_ok=True)
     (out / "rules.json").write_text(json.dumps(results, indent=2))
