@@ -286,3 +286,31 @@ def test_bench_rules_runs_a_learned_rule_only_at_its_trained_counts(tmp_path):
     assert json.loads((out / "mppi" / "N2" / "eval.json").read_text())["controller"][
         "noise_std"
     ] == pytest.approx(5.0)
+
+
+def test_rules_docs_tables_are_the_committed_bench_tables():
+    """Every success table of docs/rules.md is marked by the bench's rules.md it copies,
+    and that table is what the bench prints from the committed rules.json."""
+    import json
+    import re
+    from pathlib import Path
+
+    from l2o.bench.rules import rules_table
+
+    root = Path(__file__).resolve().parents[1]
+    lines = (root / "docs" / "rules.md").read_text().splitlines()
+    marked = 0
+    for i, line in enumerate(lines):
+        if not line.startswith("| rule |"):
+            continue
+        mark = re.fullmatch(r"<!-- (results/rules/[a-z_]+)/rules.md -->", lines[i - 1])
+        assert mark, f"docs/rules.md line {i + 1}: table without a results marker"
+        folder = root / mark.group(1)
+        j = i
+        while j < len(lines) and lines[j].startswith("|"):
+            j += 1
+        expected = rules_table(json.loads((folder / "rules.json").read_text()))
+        assert lines[i:j] == expected.splitlines(), folder
+        assert (folder / "rules.md").read_text().startswith(expected + "\n"), folder
+        marked += 1
+    assert marked >= 2
