@@ -141,3 +141,20 @@ def test_optuna_missing_is_a_one_line_config_error(tmp_path, monkeypatch, capsys
     assert err == [
         "l2o tune: error: tune.search=optuna: optuna is not installed (pip install 'l2o[tune]')"
     ]
+
+
+@pytest.mark.parametrize(
+    "extra, key",
+    [
+        (["--workers", "0"], "--workers"),
+        (["tune.search=bogus"], "tune.search"),
+        (["tune.trials=0"], "tune.trials"),
+        (["--rules", "cem"], "--rules"),
+    ],
+)
+def test_bad_tune_options_are_one_line_errors(tmp_path, capsys, extra, key):
+    config = _config(tmp_path)
+    assert main(["tune", config, "--out", str(tmp_path / "t.yaml"), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and key in err[0], err
+    assert not (tmp_path / "t_cells").exists()  # nothing ran

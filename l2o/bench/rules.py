@@ -91,7 +91,8 @@ def backend_of(args):
     """The :class:`~l2o.eval.cells.CellBackend` of ``--workers`` / ``--ray-address``."""
     from l2o.eval.cells import CellBackend
 
-    return CellBackend(getattr(args, "workers", 1) or 1, getattr(args, "ray_address", None))
+    workers = getattr(args, "workers", None)
+    return CellBackend(1 if workers is None else workers, getattr(args, "ray_address", None))
 
 
 def classical_rules() -> list[str]:
