@@ -65,7 +65,7 @@ def test_parallel_tune_and_bench_match_serial_and_resume_reads_cells(tmp_path):
 
     # bench rules: the same cells and table (times aside) over 2 workers.
     bench = ["bench", "rules", str(config), "--rules", "mppi,predictive_sampling"]
-    bench += ["--samples", "4,2", "--episodes", "3", "--no-progress"]
+    bench += ["--samples", "2", "--episodes", "3", "--no-progress"]
     assert main([*bench, "--out", str(tmp_path / "b1")]) == 0
     assert main([*bench, "--out", str(tmp_path / "b2"), "--workers", "2"]) == 0
     one, two = (json.loads((tmp_path / b / "rules.json").read_text()) for b in ("b1", "b2"))
@@ -75,6 +75,12 @@ def test_parallel_tune_and_bench_match_serial_and_resume_reads_cells(tmp_path):
     ]
     tables = [(tmp_path / b / "rules.md").read_text().split("\n\n")[0] for b in ("b1", "b2")]
     assert _no_times(tables[0]) == _no_times(tables[1])
+    # --table-only runs nothing: it tabulates the finished cells.
+    (tmp_path / "b2" / "mppi" / "N2" / "eval.json").unlink()
+    assert main([*bench, "--out", str(tmp_path / "b2"), "--table-only"]) == 0
+    assert not (tmp_path / "b2" / "mppi" / "N2" / "eval.json").exists()
+    rows = [r.split(" |")[0] for r in (tmp_path / "b2" / "rules.md").read_text().splitlines()]
+    assert "| predictive_sampling" in rows and "| mppi" not in rows
 
 
 def test_tune_every_rule_of_a_presets_file(tmp_path, capsys):

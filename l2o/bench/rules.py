@@ -75,6 +75,11 @@ def add_arguments(p) -> None:
     p.add_argument("--split", default="test", help="test, validation or generalization")
     p.add_argument("--out", required=True, help="output directory (cells are resumed)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument(
+        "--table-only",
+        action="store_true",
+        help="run no cell: tabulate the finished ones (a missing cell shows as -)",
+    )
     add_backend_arguments(p)
 
 
@@ -327,9 +332,16 @@ def run(args) -> int:
     # Cheapest (fewest samples) first, so an interrupted run leaves whole columns; the
     # table keeps the rules' order.
     order = sorted(range(len(pending)), key=lambda i: sizes[i])
+    if getattr(args, "table_only", False):
+        for i in order:
+            logger.warning("%s: not run (--table-only)", pending[i].label)
+        order = []
     done = run_cells([pending[i] for i in order], backend, report)
     for i, result in zip(order, done):
         cells[slots[i]] = result
+    cells = [c for c in cells if c is not None]
+    if not cells:
+        raise ConfigError(f"--table-only: no finished cell under {out}")
     results = combine(cells, command)
     out.mkdir(parents=True, exist_ok=True)
     (out / "rules.json").write_text(json.dumps(results, indent=2))
