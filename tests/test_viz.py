@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import asyncio
 import os
-import shutil
 import socket
 import subprocess
 import sys
 import time
 
 import pytest
+
+from l2o.viz.browser import chromium, screenshot
 
 viser = pytest.importorskip("viser")
 msgspec = pytest.importorskip("msgspec")
@@ -163,8 +164,8 @@ def test_franka_obstacles_scene():
     try:
         client = PageClient(port)
         wanted = {
-            "/a/robot/capsule_link3_0",
-            "/a/robot/capsule_hand_0",
+            "/a/robot/links",
+            "/a/robot/joints",
             "/a/goal",
             "/a/goal_control",
             "/a/obstacles/0",
@@ -176,33 +177,6 @@ def test_franka_obstacles_scene():
     finally:
         proc.terminate()
         proc.wait(30)
-
-
-def chromium() -> str | None:
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-def screenshot(url: str, path, seconds: int = 10) -> None:
-    """A headless Chromium screenshot of ``url`` (WebGL in software: SwiftShader)."""
-    subprocess.run(
-        [
-            chromium(),
-            "--headless=new",
-            "--no-sandbox",
-            "--use-gl=angle",
-            "--use-angle=swiftshader",
-            "--enable-unsafe-swiftshader",
-            "--hide-scrollbars",
-            "--window-size=1280,800",
-            f"--virtual-time-budget={seconds * 1000}",
-            f"--screenshot={path}",
-            url,
-        ],
-        check=True,
-        timeout=180,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
 
 
 @pytest.mark.skipif(chromium() is None, reason="chromium not installed")

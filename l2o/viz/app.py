@@ -1,9 +1,10 @@
 """The viewer page: a viser server, the scene of one or two runners, GUI controls, and the
-render thread that draws the control loop's latest snapshots at most at ~30 Hz.
+render thread that draws the control loop's latest snapshots at most at 30 Hz.
 
 Threads: the :class:`~l2o.viz.runner.ControlLoop` steps the controllers; the render thread
-here reads its buffer and draws (never waiting on the loop, which never waits on it);
-viser's own thread delivers GUI events, which only post requests to the runners.
+here reads its buffer and draws (never waiting on the loop, which never waits on it), and a
+readout thread refreshes the text readouts; both cap their CPU share; viser's own thread
+delivers GUI events, which only post requests to the runners.
 """
 
 from __future__ import annotations
@@ -22,11 +23,16 @@ logger = logging.getLogger(__name__)
 
 #: Drawn frames per second, at most.
 RENDER_HZ = 30.0
-#: The render thread's busy share at most: after work of d seconds it rests at least
-#: d * (1 / share - 1), so drawing never takes the control thread's CPU (or the GIL).
-RENDER_SHARE = 0.1
+#: The render thread's CPU share at most: after a frame that took c seconds of its CPU it
+#: rests at least c * (1 / share - 1), so drawing never takes more than this of the control
+#: thread's CPU (or the GIL). Thread CPU time, not wall-clock: on a loaded machine a frame's
+#: wall-clock includes waiting for a core, which would throttle drawing for nothing.
+RENDER_SHARE = 0.05
 #: Seconds between readout refreshes and between success judgements.
 READOUT_PERIOD, JUDGE_PERIOD = 0.25, 1.0
+#: The readout thread's CPU share at most (a judgement of a long episode is drawn-out
+#: rather than taking the control thread's CPU).
+READOUT_SHARE = 0.02
 
 
 def check_host(host: str) -> str:
@@ -51,8 +57,8 @@ def split_offset(task, index: int) -> tuple[float, float, float]:
 class ViewerBase:
     """The server and scene shared by the live and the replay viewers.
 
-    The render thread draws at most at :data:`RENDER_HZ` and is busy at most
-    :data:`RENDER_SHARE` of the time (a slow scene is drawn less often, never slower).
+    The render thread draws at most at :data:`RENDER_HZ` and takes at most
+    :data:`RENDER_SHARE` of a CPU (a slow scene is drawn less often, never slower).
 
     Args:
         runners: one per copy of the scene (two for a split view).
@@ -76,11 +82,27 @@ class ViewerBase:
             for i, s in enumerate(runners)
         ]
         self.render_meter = RateMeter()
+        #: Frames drawn, and the render thread's CPU seconds, since the start.
+        self.frames, self.render_cpu = 0, 0.0
         self.draw_enabled = True
         self._stop = threading.Event()
-        self._render_thread = threading.Thread(
-            target=self._render_main, name="l2o-viz-render", daemon=True
-        )
+        self._drawn, self._next_judge = 0, 0.0
+        self._threads = [
+            threading.Thread(
+                target=self._paced,
+                args=(self._draw_frame, 1.0 / RENDER_HZ, RENDER_SHARE),
+                name="l2o-viz-render",
+                daemon=True,
+            ),
+            # Readouts and success judgements (which grow with the episode) in a thread of
+            # their own, so a slow judgement delays no frame.
+            threading.Thread(
+                target=self._paced,
+                args=(self._refresh_readout, READOUT_PERIOD, READOUT_SHARE),
+                name="l2o-viz-readout",
+                daemon=True,
+            ),
+        ]
         self.readout = self.server.gui.add_markdown("starting")
         self._success = [False] * len(runners)
 
@@ -95,31 +117,40 @@ class ViewerBase:
     def stats_text(self) -> str:
         return f"render {self.render_meter.rate:.1f} Hz"
 
-    def _render_main(self) -> None:
-        period = 1.0 / RENDER_HZ
-        drawn = 0
-        next_readout = next_judge = 0.0
+    def _paced(self, work, period: float, share: float) -> None:
+        """Run ``work()`` every ``period`` s at most, resting after each call of c CPU
+        seconds at least c * (1 / share - 1); returns when stopped. Any exception is
+        logged (drawing must never take the page down)."""
         while not self._stop.is_set():
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.thread_time()
             try:
-                version, snaps = self.latest()
-                if self.draw_enabled and version != drawn and snaps:
-                    with self.server.atomic():
-                        for view, snap in zip(self.views, snaps):
-                            view.draw(snap)
-                    drawn = version
-                    self.render_meter.tick()
-                if start >= next_judge:
-                    next_judge = start + JUDGE_PERIOD
-                    self._success = [s.success() for s in self.judged_runners()]
-                if start >= next_readout and snaps:
-                    next_readout = start + READOUT_PERIOD
-                    self.readout.content = self.readout_text(snaps)
-                    self.on_readout()
-            except Exception:  # drawing must never take the page down
+                work()
+            except Exception:
                 logger.exception("drawing failed")
-            busy = time.perf_counter() - start
-            self._stop.wait(max(period - busy, busy * (1.0 / RENDER_SHARE - 1.0)))
+            busy, cpu = time.perf_counter() - start, time.thread_time() - cpu
+            self._stop.wait(max(period - busy, cpu * (1.0 / share - 1.0)))
+
+    def _draw_frame(self) -> None:
+        cpu = time.thread_time()
+        version, snaps = self.latest()
+        if self.draw_enabled and version != self._drawn and snaps:
+            with self.server.atomic():
+                for view, snap in zip(self.views, snaps):
+                    view.draw(snap)
+            self._drawn = version
+            self.frames += 1
+            self.render_meter.tick()
+        self.render_cpu += time.thread_time() - cpu
+
+    def _refresh_readout(self) -> None:
+        _, snaps = self.latest()
+        now = time.perf_counter()
+        if now >= self._next_judge:
+            self._next_judge = now + JUDGE_PERIOD
+            self._success = [s.success() for s in self.judged_runners()]
+        if snaps:
+            self.readout.content = self.readout_text(snaps)
+            self.on_readout()
 
     def judged_runners(self) -> list[Runner]:
         return self.runners
@@ -141,12 +172,14 @@ class ViewerBase:
         return "\n".join(lines)
 
     def start(self):
-        self._render_thread.start()
+        for thread in self._threads:
+            thread.start()
         return self
 
     def stop(self) -> None:
         self._stop.set()
-        self._render_thread.join(5.0)
+        for thread in self._threads:
+            thread.join(5.0)
         self.server.stop()
 
 
@@ -174,6 +207,7 @@ class Viewer(ViewerBase):
     ):
         super().__init__(runners, host, port, top_k)
         self.methods = dict(methods or {})
+        self._undrawn_hz = 0.0  # the loop's rate last seen with drawing off (0: not yet)
         self.loop = ControlLoop(runners, rate_hz=rate_hz, paused=paused)
         self._build_gui()
         view = self.views[0]
@@ -190,7 +224,10 @@ class Viewer(ViewerBase):
     def stats_text(self) -> str:
         s = self.loop.stats
         ms = ", ".join(f"{m:.1f}" for m in s.ms_per_step)
-        return f"control loop {s.steps_per_s:.1f} Hz ({ms} ms/step), " + super().stats_text()
+        if not self.draw_enabled:  # the loop alone: what the rate with drawing compares to
+            self._undrawn_hz = s.steps_per_s
+        off = f"; with drawing off {self._undrawn_hz:.1f} Hz" if self._undrawn_hz else ""
+        return f"control loop {s.steps_per_s:.1f} Hz ({ms} ms/step{off}), " + super().stats_text()
 
     # -- GUI ---------------------------------------------------------------------------------
     def _build_gui(self) -> None:

@@ -23,6 +23,8 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
+#: Points drawn per rollout path at most (longer horizons are decimated, the ends kept).
+MAX_PATH_POINTS = 32
 #: Colours (RGB) of the scene.
 CHEAP, DEAR, PLAN = np.array([40, 200, 90]), np.array([230, 60, 50]), (40, 110, 255)
 ROBOT, GOAL, OBSTACLE = (225, 225, 230), (240, 70, 60), (250, 160, 40)
@@ -36,18 +38,28 @@ def cost_colors(costs: np.ndarray) -> np.ndarray:
     return (CHEAP[None] + rank[:, None] * (DEAR - CHEAP)[None]).astype(np.uint8)
 
 
+def path_points(length: int, most: int = MAX_PATH_POINTS) -> torch.Tensor:
+    """Indices of the points drawn of a path of ``length``: every one up to ``most``, else
+    ``most`` evenly spaced ones, the first and last included."""
+    if length <= most:
+        return torch.arange(length)
+    return torch.linspace(0, length - 1, most).round().long()
+
+
 def strips_to_segments(paths: np.ndarray) -> np.ndarray:
     """(k, P, 3) polylines -> (k * (P - 1), 2, 3) line segments."""
     return np.stack([paths[:, :-1], paths[:, 1:]], axis=2).reshape(-1, 2, 3)
 
 
-def mat_to_wxyz(rot: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation -> (4,) unit quaternion (w, x, y, z)."""
+def mats_to_wxyz(rot: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations -> (..., 4) unit quaternions (w, x, y, z)."""
     import mujoco
 
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot, dtype=np.float64).reshape(9))
-    return quat
+    flat = np.ascontiguousarray(rot, dtype=np.float64).reshape(-1, 9)
+    quat = np.empty((len(flat), 4))
+    for q, m in zip(quat, flat):  # MuJoCo's is a C call per matrix: cheaper than batching
+        mujoco.mju_mat2Quat(q, m)
+    return quat.reshape(*np.shape(rot)[:-2], 4)
 
 
 class TaskView:
@@ -94,11 +106,23 @@ class TaskView:
     def draw(self, snap: Snapshot) -> None:
         """Redraw everything that ``snap`` changes."""
         self.draw_plant(snap)
-        key = (snap.episode, *(tuple(v.flatten().tolist()) for v in snap.context.values()))
-        if key != self._scene_key:
-            self._scene_key = key
+        if self._context_changed(snap):
             self.draw_context(snap)
         self.draw_rollouts(snap)
+
+    def _context_changed(self, snap: Snapshot) -> bool:
+        """Whether the episode or a context tensor differs from the last drawn (compared in
+        place: no copies to Python lists each frame)."""
+        last = self._scene_key
+        same = (
+            last is not None
+            and last[0] == snap.episode
+            and last[1].keys() == snap.context.keys()
+            and all(torch.equal(last[1][k], v) for k, v in snap.context.items())
+        )
+        if not same:
+            self._scene_key = (snap.episode, {k: v.clone() for k, v in snap.context.items()})
+        return not same
 
     @torch.no_grad()
     def rollout_paths(self, snap: Snapshot) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -115,7 +139,8 @@ class TaskView:
         controls = torch.cat([snap.samples[order], snap.plan[None]])  # (k + 1, H, A)
         state = snap.plan_state[None]
         states = self.dynamics.rollout(state, controls[None].to(state))[0]  # (k + 1, H, S)
-        pts = self.points(torch.cat([state[None].expand(k + 1, 1, -1), states], 1))
+        states = torch.cat([state[None].expand(k + 1, 1, -1), states], 1)
+        pts = self.points(states[:, path_points(states.shape[1])])
         pts = pts.double().cpu().numpy()
         return pts[:k], costs[order].double().cpu().numpy(), pts[k]
 
@@ -128,32 +153,28 @@ class TaskView:
         segs = strips_to_segments(samples).astype(np.float32)
         seg_colors = np.repeat(colors[:, None], 2, axis=1)
         plan_segs = strips_to_segments(plan[None]).astype(np.float32)
-        scene = self.server.scene
-        if self.samples_node is None or len(self.samples_node.points) != len(segs):
-            if self.samples_node is not None:
-                self.samples_node.remove()
-            self.samples_node = scene.add_line_segments(
-                f"{self.root}/rollouts/samples",
-                segs,
-                seg_colors,
-                thickness=2.0,
-                thickness_units="screen",
-            )
-        else:
-            self.samples_node.points = segs
-            self.samples_node.colors = seg_colors
-        if self.plan_node is None or len(self.plan_node.points) != len(plan_segs):
-            if self.plan_node is not None:
-                self.plan_node.remove()
-            self.plan_node = scene.add_line_segments(
-                f"{self.root}/rollouts/plan",
-                plan_segs,
-                PLAN,
-                thickness=5.0,
-                thickness_units="screen",
-            )
-        else:
-            self.plan_node.points = plan_segs
+        self.samples_node = self._segments(
+            self.samples_node, "samples", segs, seg_colors, thickness=2.0
+        )
+        self.plan_node = self._segments(self.plan_node, "plan", plan_segs, PLAN, thickness=5.0)
+
+    def _segments(self, node, name: str, segs: np.ndarray, colors, thickness: float):
+        """``node`` updated in place to ``segs`` (colours sent only when they changed: by
+        rank they rarely do), or a new node where the segment count changed."""
+        if node is not None and len(node.points) == len(segs):
+            node.points = segs
+            if not isinstance(colors, tuple) and not np.array_equal(node.colors, colors):
+                node.colors = colors
+            return node
+        if node is not None:
+            node.remove()
+        return self.server.scene.add_line_segments(
+            f"{self.root}/rollouts/{name}",
+            segs,
+            colors,
+            thickness=thickness,
+            thickness_units="screen",
+        )
 
 
 class CartpoleView(TaskView):
@@ -217,18 +238,51 @@ class FrankaView(TaskView):
         task = runner.task
         self.model = mujoco.MjModel.from_xml_path(str(task.robot.path))
         self.data = mujoco.MjData(self.model)
-        self.fk = TorchFK(task.robot)
-        self.geoms: list[tuple[int, object]] = []
-        for g in range(self.model.ngeom):
-            if self.model.geom_type[g] != mujoco.mjtGeom.mjGEOM_CAPSULE:
-                continue
-            radius, half = self.model.geom_size[g][:2]
-            mesh = trimesh.creation.capsule(height=2 * half, radius=radius, count=[12, 12])
-            mesh.visual.face_colors = (*ROBOT, 255)
-            name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
-            node = server.scene.add_mesh_trimesh(f"{self.root}/robot/{name}", mesh)
-            self.geoms.append((g, node))
-        self.goal_node = server.scene.add_icosphere(
+        # Rollout paths by the Warp model's own FK where it has one (a third of the torch
+        # chain's cost per frame), else the torch chain.
+        warp_fk = getattr(self.dynamics, "forward_kinematics", None)
+        if warp_fk is not None:
+            self._ee = lambda q: warp_fk(q.reshape(-1, 7))[0][:, :3].reshape(*q.shape[:-1], 3)
+        else:
+            torch_fk = TorchFK(task.robot)
+            self._ee = lambda q: torch_fk(q)[0]
+        capsule = mujoco.mjtGeom.mjGEOM_CAPSULE
+        self.capsules = np.array(
+            [g for g in range(self.model.ngeom) if self.model.geom_type[g] == capsule]
+        )
+        radius, half = (
+            self.model.geom_size[self.capsules, 0],
+            self.model.geom_size[self.capsules, 1],
+        )
+        self.half = half[:, None]
+        # Each capsule is a scaled unit cylinder and two unit spheres; all of the arm's are
+        # two instanced meshes, so a pose costs two messages, not two per capsule.
+        n = len(self.capsules)
+        unit = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        cylinder = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=16)
+        sphere = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+        scene = server.scene
+        self.links = scene.add_batched_meshes_simple(
+            f"{self.root}/robot/links",
+            cylinder.vertices,
+            cylinder.faces,
+            batched_wxyzs=unit,
+            batched_positions=np.zeros((n, 3)),
+            batched_scales=np.stack([radius, radius, 2 * half], -1),
+            batched_colors=ROBOT,
+            lod="off",
+        )
+        self.joints = scene.add_batched_meshes_simple(
+            f"{self.root}/robot/joints",
+            sphere.vertices,
+            sphere.faces,
+            batched_wxyzs=np.tile(unit, (2, 1)),
+            batched_positions=np.zeros((2 * n, 3)),
+            batched_scales=np.concatenate([radius, radius]),
+            batched_colors=ROBOT,
+            lod="off",
+        )
+        self.goal_node = scene.add_icosphere(
             f"{self.root}/goal", radius=0.025, color=GOAL, position=(0.0, 0.0, -10.0)
         )
         self.obstacle_nodes: list = []
@@ -238,17 +292,19 @@ class FrankaView(TaskView):
         return (0.0, 0.0, 1.3)
 
     def points(self, states):
-        pos, _ = self.fk(states[..., :7].float())
-        return pos
+        return self._ee(states[..., :7].float())
 
     def draw_plant(self, snap):
         import mujoco
 
         self.data.qpos[:7] = snap.state[:7].double().cpu().numpy()
         mujoco.mj_kinematics(self.model, self.data)
-        for g, node in self.geoms:
-            node.position = self.data.geom_xpos[g]
-            node.wxyz = mat_to_wxyz(self.data.geom_xmat[g])
+        pos = self.data.geom_xpos[self.capsules]
+        rot = self.data.geom_xmat[self.capsules].reshape(-1, 3, 3)
+        axis = self.half * rot[:, :, 2]  # each capsule's half segment, along its local z
+        self.links.batched_positions = pos
+        self.links.batched_wxyzs = mats_to_wxyz(rot)
+        self.joints.batched_positions = np.concatenate([pos + axis, pos - axis])
 
     def add_goal_control(self, on_move) -> None:
         """A draggable gizmo at the goal; ``on_move(position (3,))`` gets every drag, in the
@@ -284,7 +340,7 @@ class FrankaView(TaskView):
         scene = self.server.scene
         for i, (kind, f) in enumerate(zip(kinds[:, 0].tolist(), floats.double().cpu().numpy())):
             pos, size = f[F_POS : F_POS + 3], f[F_SIZE : F_SIZE + 4]
-            wxyz = mat_to_wxyz(f[F_ROT : F_ROT + 9].reshape(3, 3))
+            wxyz = mats_to_wxyz(f[F_ROT : F_ROT + 9].reshape(3, 3))
             name = f"{self.root}/obstacles/{i}"
             if kind == SPHERE:
                 node = scene.add_icosphere(

@@ -1,0 +1,113 @@
+"""Measure the controller's rate with the viewer open (headless Chromium) and without it.
+
+For each scene, a viewer runs its control loop unthrottled (``--rate 0``) and
+:func:`l2o.viz.measure.measure` alternates windows without the page and with it; the
+figures go to ``results/viz/rates.json`` with the command, date and machine load, and
+``--table`` prints the Markdown table of ``docs/viewer.md`` from that file.
+
+Usage: ``python tools/viz_rates.py [--seconds 15] [--windows 4]``;
+``python tools/viz_rates.py --table``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import platform
+import shlex
+import sys
+from dataclasses import asdict
+from datetime import datetime, timezone
+from pathlib import Path
+
+#: (name, config, overrides) of each measured scene.
+SCENES = (
+    ("Cartpole, MPPI N = 32", "cartpole", ["controller.num_samples=32"]),
+    ("Franka Obstacles, MPPI N = 64", "franka_obstacles", ["controller.num_samples=64"]),
+)
+OUT = Path("results/viz/rates.json")
+
+
+def measure_scene(name, config, overrides, args) -> dict:
+    import torch
+
+    from l2o.api import experiment_config
+    from l2o.config import to_dict
+    from l2o.viz.app import Viewer
+    from l2o.viz.measure import measure, summary
+    from l2o.viz.runner import Runner
+
+    torch.set_num_threads(1)
+    base = to_dict(experiment_config(config, overrides))
+    runner = Runner(base, label=base["update"]["name"])
+    viewer = Viewer([runner], port=args.port, rate_hz=0.0).start()
+    try:
+        windows = measure(viewer, args.windows, args.seconds, args.settle, page_nice=args.nice)
+    finally:
+        viewer.stop()
+    return {
+        "scene": name,
+        "config": config,
+        "overrides": overrides,
+        "windows": [asdict(w) for w in windows],
+        **summary(windows),
+    }
+
+
+def table(data: dict) -> str:
+    """The docs' Markdown table of a rates file."""
+    lines = [
+        "| scene | loop without the page | loop with the page | with / without | draw rate |",
+        "|---|---|---|---|---|",
+    ]
+    for s in data["scenes"]:
+        lines.append(
+            f"| {s['scene']} | {s['loop_hz_without']:.1f} Hz | {s['loop_hz_with']:.1f} Hz | "
+            f"{100 * s['ratio']:.1f} % | {s['draw_hz']:.1f} Hz |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seconds", type=float, default=15.0, help="length of a window, s")
+    p.add_argument("--windows", type=int, default=4, help="windows per scene (alternating)")
+    p.add_argument("--settle", type=float, default=3.0, help="seconds after each switch")
+    p.add_argument("--port", type=int, default=8093)
+    p.add_argument("--nice", type=int, default=0, help="the browser's niceness (default 0)")
+    p.add_argument("--out", type=Path, default=OUT)
+    p.add_argument("--table", action="store_true", help="print the docs table of --out")
+    args = p.parse_args(argv)
+    if args.table:
+        print(table(json.loads(args.out.read_text())))
+        return 0
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    started = datetime.now(timezone.utc)
+    load_before = os.getloadavg()
+    scenes = [measure_scene(n, c, o, args) for n, c, o in SCENES]
+    data = {
+        "command": shlex.join(["python", "tools/viz_rates.py", *(argv or sys.argv[1:])]),
+        "date": started.isoformat(timespec="seconds"),
+        "machine": {
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "load_before": list(load_before),
+            "load_after": list(os.getloadavg()),
+            "torch_threads": 1,
+        },
+        "loop": "unthrottled (--rate 0)",
+        "page": "headless Chromium, WebGL in software (SwiftShader), 1280x800",
+        "page_nice": args.nice,
+        "scenes": scenes,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(data, indent=2) + "\n")
+    print(table(data))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
