@@ -52,6 +52,12 @@ def add_parser(sub) -> None:
         help="evaluate the learner shipped with l2o for this preset (or for preset NAME) "
         "as the method l2o, instead of a training run's learned.yaml",
     )
+    p.add_argument(
+        "--record",
+        action="store_true",
+        help="also write every episode's plant states (eval_states.safetensors), which "
+        "l2o viz --replay shows",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=run)
 
@@ -103,6 +109,7 @@ def run(args) -> int:
         command,
         list(args.overrides),
         seed=args.seed,
+        record=args.record,
     )
     results["config"] = args.config
     if pretrained is not None:
@@ -110,6 +117,10 @@ def run(args) -> int:
     out = check_out_dir(
         Path(args.out or Path(config.output_dir) / f"eval_{results['task']}"), "--out"
     )
+    if args.record:
+        from l2o.viz.recorded import write_states
+
+        results["states_file"] = write_states(results["rows"], out).name
     paths = write_all(results, out)
     print(table(results))
     print(provenance(results))

@@ -28,8 +28,15 @@ def add_parser(sub) -> None:
     p.add_argument("--top-k", type=int, default=8, help="rollouts drawn per copy (default 8)")
     p.add_argument("--paused", action="store_true", help="start paused")
     p.add_argument("--replay", help="an eval.json: replay --episode of it")
-    p.add_argument("--method", help="with --replay: the eval's method (default: first row)")
+    p.add_argument(
+        "--method",
+        help="with --replay: the eval's method, or two comma-separated for a split view "
+        "(default: the first two at the sample count)",
+    )
     p.add_argument("--samples", type=int, help="with --replay: the row's sample count")
+    p.add_argument(
+        "--step", type=int, default=0, help="with --replay: the time step shown first (default 0)"
+    )
     p.add_argument("--host", default="127.0.0.1", help="loopback address (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080)")
     p.add_argument("--headless", action="store_true", help="serve without opening a browser")
@@ -50,8 +57,16 @@ def build_viewer(args):
     if args.replay:
         from l2o.viz.replay import ReplayViewer
 
+        methods = [m.strip() for m in args.method.split(",")] if args.method else None
         return ReplayViewer(
-            args.replay, args.episode, args.method, args.samples, args.host, args.port, args.top_k
+            args.replay,
+            args.episode,
+            methods,
+            args.samples,
+            args.host,
+            args.port,
+            args.top_k,
+            start_step=args.step,
         )
     if not args.config:
         raise ConfigError("config: give a config (e.g. cartpole) or --replay eval.json")

@@ -180,8 +180,12 @@ def evaluate(
     command: str = "",
     overrides=(),
     seed: int | None = None,
+    record: bool = False,
 ) -> dict[str, Any]:
     """Run every (method, sample count) pair; return a JSON-ready results dict.
+
+    ``record`` keeps each row's plant states as ``row["states"]``, (E, T + 1, S) on the
+    CPU (not JSON: the caller writes them beside the results, for ``l2o viz --replay``).
 
     ``overrides`` are the user's ``key=value`` strings (already applied to ``config``):
     they win over tuned values and method entries for every method and N. Each (method,
@@ -245,6 +249,8 @@ def evaluate(
                 **metrics,
                 "config": used_values(cfg, task),
             }
+            if record:
+                row["states"] = episode.get("state").float().cpu()
             rows.append(row)
             logger.info("%s N=%d: success %.1f%%", method, n, 100 * row["success_rate"])
     return {

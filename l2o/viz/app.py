@@ -48,6 +48,17 @@ def check_host(host: str) -> str:
     raise ConfigError(f"--host: {host!r} is not a loopback address; use 127.0.0.1 or ::1")
 
 
+def initial_camera(task, copies: int) -> tuple[tuple, tuple]:
+    """(position, look-at) of the page's first camera: the copies side by side, close
+    enough that the robot and its rollouts fill the view."""
+    mid = 0.5 * split_offset(task, copies - 1)[1]
+    if hasattr(task, "robot"):
+        spread = 1.0 + 0.9 * (copies - 1)
+        return (0.3 + 1.4 * spread, mid - 0.7 * spread, 0.5 + 0.6 * spread), (0.3, mid, 0.3)
+    spread = 1.0 + 0.6 * (copies - 1)
+    return (2.5 * spread, mid - 2.0 * spread, 1.2 * spread), (0.0, mid, 0.4)
+
+
 def split_offset(task, index: int) -> tuple[float, float, float]:
     """Where copy ``index`` of a scene sits: side by side along y."""
     gap = 1.6 if hasattr(task, "robot") else 1.0
@@ -77,6 +88,8 @@ class ViewerBase:
         self.server.scene.set_up_direction("+z")
         self.server.scene.add_grid("/grid", width=4.0, height=4.0, cell_size=0.1)
         task = runners[0].task
+        camera = self.server.initial_camera
+        camera.position, camera.look_at = initial_camera(task, len(runners))
         self.views = [
             make_view(self.server, s, chr(ord("a") + i), split_offset(task, i), top_k)
             for i, s in enumerate(runners)

@@ -115,9 +115,9 @@ def measure(
             if page is not None:
                 page.close()
         dt = t1 - t0
-        w = Window(
-            with_page, dt, (s1 - s0) / dt, (f1 - f0) / dt, (c1 - c0) / dt, os.getloadavg()[0]
-        )
+        threads = {k: round((v - p0.get(k, 0.0)) / dt, 4) for k, v in p1.items()}
+        load = os.getloadavg()[0]
+        w = Window(with_page, dt, (s1 - s0) / dt, (f1 - f0) / dt, (c1 - c0) / dt, load, threads)
         logger.info("window %d: %s", i, asdict(w))
         out.append(w)
     viewer.draw_enabled = True
