@@ -28,9 +28,13 @@ SCENES = (
     ("Franka Obstacles, MPPI N = 64", "franka_obstacles", ["controller.num_samples=64"]),
 )
 OUT = Path("results/viz/rates.json")
+CLIENT_NAMES = {"chromium": "headless Chromium", "socket": "message reader"}
+#: The viewer's own threads (drawing, readouts, viser's server loop) besides the control
+#: loop's; their CPU share is what drawing can take from the controller.
+VIEWER_THREADS = ("l2o-viz-render", "l2o-viz-readout", "Thread-")
 
 
-def measure_scene(name, config, overrides, args) -> dict:
+def measure_scene(name, config, overrides, client, args) -> dict:
     import torch
 
     from l2o.api import experiment_config
@@ -44,11 +48,19 @@ def measure_scene(name, config, overrides, args) -> dict:
     runner = Runner(base, label=base["update"]["name"])
     viewer = Viewer([runner], port=args.port, rate_hz=0.0).start()
     try:
-        windows = measure(viewer, args.windows, args.seconds, args.settle, page_nice=args.nice)
+        windows = measure(
+            viewer, args.windows, args.seconds, args.settle, page_nice=args.nice, client=client
+        )
     finally:
         viewer.stop()
+    with_page = [w for w in windows if w.viewer]
+    viewer_cpu = sum(
+        sum(v for k, v in w.threads_cpu.items() if k.startswith(VIEWER_THREADS)) for w in with_page
+    ) / max(len(with_page), 1)
     return {
+        "viewer_cpu": viewer_cpu,
         "scene": name,
+        "client": client,
         "config": config,
         "overrides": overrides,
         "windows": [asdict(w) for w in windows],
@@ -56,16 +68,29 @@ def measure_scene(name, config, overrides, args) -> dict:
     }
 
 
+def step_cpu_ms(windows: list[dict], with_page: bool) -> float:
+    """The control thread's mean CPU milliseconds per loop iteration over the windows."""
+    values = [
+        1e3 * w["threads_cpu"].get("l2o-viz-control", 0.0) / w["loop_hz"]
+        for w in windows
+        if w["viewer"] == with_page and w["loop_hz"] > 0
+    ]
+    return sum(values) / len(values)
+
+
 def table(data: dict) -> str:
     """The docs' Markdown table of a rates file."""
     lines = [
-        "| scene | loop without the page | loop with the page | with / without | draw rate |",
-        "|---|---|---|---|---|",
+        "| scene | page client | loop without the page | loop with the page | with / without "
+        "| draw rate | viewer threads' CPU | control CPU per step without / with |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for s in data["scenes"]:
+        cpu = [step_cpu_ms(s["windows"], w) for w in (False, True)]
         lines.append(
-            f"| {s['scene']} | {s['loop_hz_without']:.1f} Hz | {s['loop_hz_with']:.1f} Hz | "
-            f"{100 * s['ratio']:.1f} % | {s['draw_hz']:.1f} Hz |"
+            f"| {s['scene']} | {CLIENT_NAMES[s['client']]} | {s['loop_hz_without']:.1f} Hz | "
+            f"{s['loop_hz_with']:.1f} Hz | {100 * s['ratio']:.1f} % | {s['draw_hz']:.1f} Hz | "
+            f"{100 * s['viewer_cpu']:.1f} % | {cpu[0]:.2f} / {cpu[1]:.2f} ms |"
         )
     return "\n".join(lines)
 
@@ -76,7 +101,13 @@ def main(argv=None) -> int:
     p.add_argument("--windows", type=int, default=4, help="windows per scene (alternating)")
     p.add_argument("--settle", type=float, default=3.0, help="seconds after each switch")
     p.add_argument("--port", type=int, default=8093)
-    p.add_argument("--nice", type=int, default=0, help="the browser's niceness (default 0)")
+    p.add_argument("--nice", type=int, default=0, help="the client's niceness (default 0)")
+    p.add_argument(
+        "--clients",
+        default="chromium,socket",
+        help="page clients, comma-separated: chromium (headless, drawing the page), socket "
+        "(reading its messages without drawing)",
+    )
     p.add_argument("--out", type=Path, default=OUT)
     p.add_argument("--table", action="store_true", help="print the docs table of --out")
     args = p.parse_args(argv)
@@ -87,7 +118,8 @@ def main(argv=None) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     started = datetime.now(timezone.utc)
     load_before = os.getloadavg()
-    scenes = [measure_scene(n, c, o, args) for n, c, o in SCENES]
+    clients = [c.strip() for c in args.clients.split(",") if c.strip()]
+    scenes = [measure_scene(n, c, o, k, args) for n, c, o in SCENES for k in clients]
     data = {
         "command": shlex.join(["python", "tools/viz_rates.py", *(argv or sys.argv[1:])]),
         "date": started.isoformat(timespec="seconds"),
@@ -99,8 +131,11 @@ def main(argv=None) -> int:
             "torch_threads": 1,
         },
         "loop": "unthrottled (--rate 0)",
-        "page": "headless Chromium, WebGL in software (SwiftShader), 1280x800",
-        "page_nice": args.nice,
+        "clients": {
+            "chromium": "headless Chromium, WebGL in software (SwiftShader), 1280x800",
+            "socket": "a process reading every websocket message, drawing nothing",
+        },
+        "client_nice": args.nice,
         "scenes": scenes,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -23,16 +23,54 @@ logger = logging.getLogger(__name__)
 
 #: Drawn frames per second, at most.
 RENDER_HZ = 30.0
-#: The render thread's CPU share at most: after a frame that took c seconds of its CPU it
-#: rests at least c * (1 / share - 1), so drawing never takes more than this of the control
-#: thread's CPU (or the GIL). Thread CPU time, not wall-clock: on a loaded machine a frame's
-#: wall-clock includes waiting for a core, which would throttle drawing for nothing.
+#: The render thread's CPU at most, as a share of the CPU the control thread is getting:
+#: after a frame that took c seconds of its CPU it rests at least c * (1 / share - 1). On a
+#: loaded machine every runnable thread gets a slice, so a fixed share of a whole CPU would
+#: be a larger share of the controller's slice; relative to it, drawing takes at most this
+#: much of the controller's rate. Thread CPU time, not wall-clock: a frame's wall-clock
+#: includes waiting for a core, which would throttle drawing for nothing.
 RENDER_SHARE = 0.05
 #: Seconds between readout refreshes and between success judgements.
 READOUT_PERIOD, JUDGE_PERIOD = 0.25, 1.0
-#: The readout thread's CPU share at most (a judgement of a long episode is drawn-out
-#: rather than taking the control thread's CPU).
-READOUT_SHARE = 0.02
+#: The readout thread's CPU at most, as a share of the control thread's (a judgement of a
+#: long episode is drawn out rather than taking the controller's CPU).
+READOUT_SHARE = 0.01
+#: The share of a CPU that each drawing thread may take while the control thread uses
+#: less than this times ten (paused, or throttled to a slow rate).
+MIN_SHARE = 0.01
+
+
+class ThreadCpu:
+    """CPU seconds per second of one thread (by its ``threading.Thread``), over the time
+    since the previous reading that is at least ``window`` seconds old; 1.0 (a whole CPU)
+    where thread clocks are not available or the thread has not started."""
+
+    def __init__(self, window: float = 1.0):
+        self.thread: threading.Thread | None = None
+        self.window = window
+        self._last: tuple[float, float] | None = None
+        self._rate = 1.0
+        self._lock = threading.Lock()
+
+    def _clock(self) -> float | None:
+        if self.thread is None or self.thread.ident is None or not self.thread.is_alive():
+            return None
+        try:
+            return time.clock_gettime(time.pthread_getcpuclockid(self.thread.ident))
+        except (AttributeError, OSError):
+            return None
+
+    def rate(self) -> float:
+        with self._lock:
+            cpu, now = self._clock(), time.perf_counter()
+            if cpu is None:
+                return 1.0
+            if self._last is None:
+                self._last = (now, cpu)
+            elif now - self._last[0] >= self.window:
+                self._rate = (cpu - self._last[1]) / (now - self._last[0])
+                self._last = (now, cpu)
+            return self._rate
 
 
 def check_host(host: str) -> str:
@@ -53,8 +91,9 @@ def initial_camera(task, copies: int) -> tuple[tuple, tuple]:
     enough that the robot and its rollouts fill the view."""
     mid = 0.5 * split_offset(task, copies - 1)[1]
     if hasattr(task, "robot"):
-        spread = 1.0 + 0.9 * (copies - 1)
-        return (0.3 + 1.4 * spread, mid - 0.7 * spread, 0.5 + 0.6 * spread), (0.3, mid, 0.3)
+        spread = 1.0 + 0.7 * (copies - 1)
+        look = (0.35, mid, 0.35)
+        return (look[0] + 1.0 * spread, mid - 0.9 * spread, 0.35 + 0.6 * spread), look
     spread = 1.0 + 0.6 * (copies - 1)
     return (2.5 * spread, mid - 2.0 * spread, 1.2 * spread), (0.0, mid, 0.4)
 
@@ -69,7 +108,8 @@ class ViewerBase:
     """The server and scene shared by the live and the replay viewers.
 
     The render thread draws at most at :data:`RENDER_HZ` and takes at most
-    :data:`RENDER_SHARE` of a CPU (a slow scene is drawn less often, never slower).
+    :data:`RENDER_SHARE` of the CPU the control thread gets (a slow scene is drawn less
+    often, never slower).
 
     Args:
         runners: one per copy of the scene (two for a split view).
@@ -98,6 +138,9 @@ class ViewerBase:
         #: Frames drawn, and the render thread's CPU seconds, since the start.
         self.frames, self.render_cpu = 0, 0.0
         self.draw_enabled = True
+        #: The control thread's CPU rate, which the drawing threads' CPU is capped by
+        #: (subclasses set its ``thread``).
+        self.control_cpu = ThreadCpu()
         self._stop = threading.Event()
         self._drawn, self._next_judge = 0, 0.0
         self._threads = [
@@ -132,8 +175,9 @@ class ViewerBase:
 
     def _paced(self, work, period: float, share: float) -> None:
         """Run ``work()`` every ``period`` s at most, resting after each call of c CPU
-        seconds at least c * (1 / share - 1); returns when stopped. Any exception is
-        logged (drawing must never take the page down)."""
+        seconds at least c * (1 / s - 1), s = ``share`` times the control thread's CPU
+        rate (at least :data:`MIN_SHARE`); returns when stopped. Any exception is logged
+        (drawing must never take the page down)."""
         while not self._stop.is_set():
             start, cpu = time.perf_counter(), time.thread_time()
             try:
@@ -141,7 +185,8 @@ class ViewerBase:
             except Exception:
                 logger.exception("drawing failed")
             busy, cpu = time.perf_counter() - start, time.thread_time() - cpu
-            self._stop.wait(max(period - busy, cpu * (1.0 / share - 1.0)))
+            allowed = max(share * self.control_cpu.rate(), MIN_SHARE)
+            self._stop.wait(max(period - busy, cpu * (1.0 / allowed - 1.0)))
 
     def _draw_frame(self) -> None:
         cpu = time.thread_time()
@@ -222,6 +267,7 @@ class Viewer(ViewerBase):
         self.methods = dict(methods or {})
         self._undrawn_hz = 0.0  # the loop's rate last seen with drawing off (0: not yet)
         self.loop = ControlLoop(runners, rate_hz=rate_hz, paused=paused)
+        self.control_cpu.thread = self.loop.thread
         self._build_gui()
         view = self.views[0]
         if isinstance(view, FrankaView) and "goal" in runners[0].task.context_keys:

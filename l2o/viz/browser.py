@@ -1,6 +1,7 @@
-"""Headless Chromium on the viewer's page: a screenshot, or a page kept open (to measure
-the viewer with a real browser drawing it). WebGL runs in software (SwiftShader), so no GPU
-or display is needed."""
+"""Clients of the viewer's page: headless Chromium (a screenshot, or a page kept open, to
+measure the viewer with a real browser drawing it; WebGL runs in software, SwiftShader, so
+no GPU or display is needed), and a process that reads the page's messages as a browser
+does without drawing them (what the server side costs, apart from any browser)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import shutil
 import signal
 import subprocess
 import tempfile
+import time
 
 #: Flags that make headless Chromium draw WebGL in software.
 FLAGS = (
@@ -82,3 +84,75 @@ class OpenPage:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+#: A browser's first message (its camera): the server counts a client from then on.
+CAMERA_MESSAGE = {
+    "type": "ViewerCameraMessage",
+    "wxyz": (1.0, 0.0, 0.0, 0.0),
+    "position": (2.0, 2.0, 2.0),
+    "fov": 1.0,
+    "near": 0.01,
+    "far": 100.0,
+    "image_height": 800,
+    "image_width": 1280,
+    "look_at": (0.0, 0.0, 0.0),
+    "up_direction": (0.0, 0.0, 1.0),
+}
+
+
+def read_messages(port: int, seconds: float) -> int:
+    """Connect to the page's websocket as a browser does and read (not draw) every message
+    for ``seconds``; returns the messages read."""
+    import asyncio
+
+    import msgspec
+    import viser
+    import websockets
+
+    async def talk() -> int:
+        url = f"ws://127.0.0.1:{port}"
+        protocol = [f"viser-v{viser.__version__}"]
+        async with websockets.connect(url, subprotocols=protocol, max_size=None) as ws:
+            await ws.send(msgspec.msgpack.encode(CAMERA_MESSAGE))
+            count, end = 0, time.monotonic() + seconds
+            while time.monotonic() < end:
+                try:
+                    await asyncio.wait_for(ws.recv(), 1.0)
+                    count += 1
+                except asyncio.TimeoutError:
+                    pass
+            return count
+
+    return asyncio.run(talk())
+
+
+class SocketPage:
+    """A process reading the page's messages (as :func:`read_messages`) until closed: a
+    client that costs the server what a browser does, without drawing anything."""
+
+    def __init__(self, url: str, nice: int = 0):
+        import sys
+
+        port = int(url.rsplit(":", 1)[1])
+        cmd = [sys.executable, "-m", "l2o.viz.browser", str(port)]
+        if nice:
+            cmd = ["nice", "-n", str(int(nice)), *cmd]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            self.proc.wait(20)
+
+    def __enter__(self) -> SocketPage:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+if __name__ == "__main__":
+    import sys
+
+    read_messages(int(sys.argv[1]), float(sys.argv[2]) if len(sys.argv) > 2 else 3600.0)

@@ -15,7 +15,10 @@ import threading
 import time
 from dataclasses import asdict, dataclass
 
-from l2o.viz.browser import OpenPage
+from l2o.viz.browser import OpenPage, SocketPage
+
+#: Page clients by name.
+CLIENTS = {"chromium": OpenPage, "socket": SocketPage}
 
 logger = logging.getLogger(__name__)
 
@@ -88,6 +91,7 @@ def measure(
     settle: float = 3.0,
     timeout: float = 120.0,
     page_nice: int = 0,
+    client: str = "chromium",
 ) -> list[Window]:
     """Alternate ``windows`` windows of ``seconds`` each, starting without the page.
 
@@ -96,13 +100,16 @@ def measure(
             controller's own rate).
         settle: seconds waited after each switch before counting.
         timeout: seconds the page may take to connect.
-        page_nice: the browser's niceness (its software WebGL is a GPU's work elsewhere).
+        page_nice: the client's niceness (a browser's software WebGL is a GPU's work
+            elsewhere).
+        client: "chromium" (headless Chromium drawing the page) or "socket" (a process
+            reading the page's messages without drawing them).
     """
     url = f"http://127.0.0.1:{viewer.port}"
     out = []
     for i in range(windows):
         with_page = i % 2 == 1
-        page = OpenPage(url, nice=page_nice) if with_page else None
+        page = CLIENTS[client](url, nice=page_nice) if with_page else None
         try:
             viewer.draw_enabled = with_page
             if page is not None:

@@ -137,6 +137,7 @@ class ReplayViewer(ViewerBase):
         self._version = 0
         self.slider.on_update(lambda _: self._bump())
         self._worker = threading.Thread(target=self._compute, daemon=True, name="l2o-replay")
+        self.control_cpu.thread = self._worker
         self._player = threading.Thread(target=self._play, daemon=True, name="l2o-play")
 
     def _bump(self) -> None:

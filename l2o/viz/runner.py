@@ -322,6 +322,11 @@ class ControlLoop:
         self._thread = threading.Thread(target=self._main, name="l2o-viz-control", daemon=True)
         self.buffer.put([s.snapshot for s in runners])
 
+    @property
+    def thread(self) -> threading.Thread:
+        """The thread that steps the runners."""
+        return self._thread
+
     def start(self) -> ControlLoop:
         self._thread.start()
         return self
