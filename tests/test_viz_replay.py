@@ -72,23 +72,23 @@ def test_recorded_replay_matches_recomputed_episode(tmp_path):
 
     out = tmp_path / "eval"
     methods = "eval.methods={mppi: {}, cem: {update: {name: cem}}}"
-    args = ["eval", "cartpole", methods, "--samples", "16", "--episodes", "3"]
+    args = ["eval", "cartpole", methods, "--samples", "8", "--episodes", "3"]
     assert main([*args, "--record", "--no-progress", "--out", str(out)]) == 0
     results = json.loads((out / "eval.json").read_text())
     states = read_states(out / "eval.json", results)
-    assert set(states) == {"mppi/N=16", "cem/N=16"}
-    assert states["mppi/N=16"].shape[:2] == (3, 201)  # cartpole: 200 steps
+    assert set(states) == {"mppi/N=8", "cem/N=8"}
+    assert states["mppi/N=8"].shape[:2] == (3, 201)  # cartpole: 200 steps
     viewer = ReplayViewer(out / "eval.json", 2, port=0).start()
     try:
         end = time.monotonic() + 120
         while not all(r.done for r in viewer.runners):
             assert time.monotonic() < end, "replay never finished recomputing"
             time.sleep(0.5)
-        assert [r.label for r in viewer.runners] == ["mppi N=16", "cem N=16"]
+        assert [r.label for r in viewer.runners] == ["mppi N=8", "cem N=8"]
         for i in range(2):
             assert viewer.deviation(i) < 1e-4
         _, snaps = viewer.latest()
-        assert torch.equal(snaps[1].state, states["cem/N=16"][2, 0])
+        assert torch.equal(snaps[1].state, states["cem/N=8"][2, 0])
     finally:
         viewer.stop()
 
