@@ -29,7 +29,7 @@ RENDER_HZ = 30.0
 #: be a larger share of the controller's slice; relative to it, drawing takes at most this
 #: much of the controller's rate. Thread CPU time, not wall-clock: a frame's wall-clock
 #: includes waiting for a core, which would throttle drawing for nothing.
-RENDER_SHARE = 0.05
+RENDER_SHARE = 0.03
 #: Seconds between readout refreshes and between success judgements.
 READOUT_PERIOD, JUDGE_PERIOD = 0.25, 1.0
 #: The readout thread's CPU at most, as a share of the control thread's (a judgement of a
