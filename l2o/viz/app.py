@@ -313,9 +313,9 @@ class Viewer(ViewerBase):
             folder = gui.add_folder(f"{chr(ord('A') + i)}: {runner.label}")
             self._folders.append(folder)
             with folder:
-                options = [*self.rules, *self.methods]
+                options = [*self.rules, *self.method_options]
                 current = runner.config.update.get("name", "mppi")
-                start = runner.label if runner.label in self.methods else current
+                start = self.option_of(runner.label) if runner.label in self.methods else current
                 dropdown = gui.add_dropdown("update rule", options, initial_value=start)
                 dropdown.on_update(lambda e, s=runner: self._choose_rule(s, e.target.value))
                 controller_controls(gui, runner.controller.config, self._requester(runner))
@@ -331,9 +331,19 @@ class Viewer(ViewerBase):
 
         return request
 
+    def option_of(self, method: str) -> str:
+        """The dropdown entry of ``method`` (suffixed where a rule has its name: a trained
+        ``learned`` is not the untrained rule ``learned``)."""
+        return f"{method} (trained)" if method in self.rules else method
+
+    @property
+    def method_options(self) -> dict[str, str]:
+        """Dropdown entry -> method name, for the methods."""
+        return {self.option_of(m): m for m in self.methods}
+
     def _choose_rule(self, runner: Runner, choice: str) -> None:
-        if choice in self.methods:
-            error = runner.request(config=self.methods[choice])
+        if choice in self.method_options:
+            error = runner.request(config=self.methods[self.method_options[choice]])
         else:
             error = runner.request({"update": {"name": choice}})
         self.status.content = f"config error: {error}" if error else ""

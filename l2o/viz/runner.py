@@ -234,7 +234,8 @@ class Runner:
             td.set("goal", self.goal[None].to(td.get("goal")))
         plan_state = td.get(self.task.state_key)[0]
         start = time.perf_counter()
-        td = self.controller(td)
+        with torch.no_grad():  # a learned rule's network needs no autograd history here
+            td = self.controller(td)
         elapsed = time.perf_counter() - start
         self._step_ms.append(1e3 * elapsed)
         self.steps_taken += 1

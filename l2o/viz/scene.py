@@ -136,7 +136,8 @@ class TaskView:
         if k == 0:
             return None
         order = torch.where(finite, costs, torch.inf).topk(k, largest=False).indices
-        controls = torch.cat([snap.samples[order], snap.plan[None]])  # (k + 1, H, A)
+        # (k + 1, H, A); a learned rule's outputs may carry autograd history
+        controls = torch.cat([snap.samples[order], snap.plan[None]]).detach()
         state = snap.plan_state[None]
         states = self.dynamics.rollout(state, controls[None].to(state))[0]  # (k + 1, H, S)
         states = torch.cat([state[None].expand(k + 1, 1, -1), states], 1)
