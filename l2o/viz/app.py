@@ -1,9 +1,10 @@
 """The viewer page: a viser server, the scene of one or two runners, GUI controls, and the
-render thread that draws the control loop's latest snapshots at most at ~30 Hz.
+render thread that draws the control loop's latest snapshots at most at 30 Hz.
 
 Threads: the :class:`~l2o.viz.runner.ControlLoop` steps the controllers; the render thread
-here reads its buffer and draws (never waiting on the loop, which never waits on it);
-viser's own thread delivers GUI events, which only post requests to the runners.
+here reads its buffer and draws (never waiting on the loop, which never waits on it), and a
+readout thread refreshes the text readouts; both cap their CPU share; viser's own thread
+delivers GUI events, which only post requests to the runners.
 """
 
 from __future__ import annotations
@@ -22,11 +23,54 @@ logger = logging.getLogger(__name__)
 
 #: Drawn frames per second, at most.
 RENDER_HZ = 30.0
-#: The render thread's busy share at most: after work of d seconds it rests at least
-#: d * (1 / share - 1), so drawing never takes the control thread's CPU (or the GIL).
-RENDER_SHARE = 0.1
+#: The render thread's CPU at most, as a share of the CPU the control thread is getting:
+#: after a frame that took c seconds of its CPU it rests at least c * (1 / share - 1). On a
+#: loaded machine every runnable thread gets a slice, so a fixed share of a whole CPU would
+#: be a larger share of the controller's slice; relative to it, drawing takes at most this
+#: much of the controller's rate. Thread CPU time, not wall-clock: a frame's wall-clock
+#: includes waiting for a core, which would throttle drawing for nothing.
+RENDER_SHARE = 0.03
 #: Seconds between readout refreshes and between success judgements.
 READOUT_PERIOD, JUDGE_PERIOD = 0.25, 1.0
+#: The readout thread's CPU at most, as a share of the control thread's (a judgement of a
+#: long episode is drawn out rather than taking the controller's CPU).
+READOUT_SHARE = 0.01
+#: The share of a CPU that each drawing thread may take while the control thread uses
+#: less than this times ten (paused, or throttled to a slow rate).
+MIN_SHARE = 0.01
+
+
+class ThreadCpu:
+    """CPU seconds per second of one thread (by its ``threading.Thread``), over the time
+    since the previous reading that is at least ``window`` seconds old; 1.0 (a whole CPU)
+    where thread clocks are not available or the thread has not started."""
+
+    def __init__(self, window: float = 1.0):
+        self.thread: threading.Thread | None = None
+        self.window = window
+        self._last: tuple[float, float] | None = None
+        self._rate = 1.0
+        self._lock = threading.Lock()
+
+    def _clock(self) -> float | None:
+        if self.thread is None or self.thread.ident is None or not self.thread.is_alive():
+            return None
+        try:
+            return time.clock_gettime(time.pthread_getcpuclockid(self.thread.ident))
+        except (AttributeError, OSError):
+            return None
+
+    def rate(self) -> float:
+        with self._lock:
+            cpu, now = self._clock(), time.perf_counter()
+            if cpu is None:
+                return 1.0
+            if self._last is None:
+                self._last = (now, cpu)
+            elif now - self._last[0] >= self.window:
+                self._rate = (cpu - self._last[1]) / (now - self._last[0])
+                self._last = (now, cpu)
+            return self._rate
 
 
 def check_host(host: str) -> str:
@@ -42,6 +86,18 @@ def check_host(host: str) -> str:
     raise ConfigError(f"--host: {host!r} is not a loopback address; use 127.0.0.1 or ::1")
 
 
+def initial_camera(task, copies: int) -> tuple[tuple, tuple]:
+    """(position, look-at) of the page's first camera: the copies side by side, close
+    enough that the robot and its rollouts fill the view."""
+    mid = 0.5 * split_offset(task, copies - 1)[1]
+    if hasattr(task, "robot"):
+        spread = 1.0 + 0.7 * (copies - 1)
+        look = (0.35, mid, 0.35)
+        return (look[0] + 1.0 * spread, mid - 0.9 * spread, 0.35 + 0.6 * spread), look
+    spread = 1.0 + 0.6 * (copies - 1)
+    return (2.5 * spread, mid - 2.0 * spread, 1.2 * spread), (0.0, mid, 0.4)
+
+
 def split_offset(task, index: int) -> tuple[float, float, float]:
     """Where copy ``index`` of a scene sits: side by side along y."""
     gap = 1.6 if hasattr(task, "robot") else 1.0
@@ -51,8 +107,9 @@ def split_offset(task, index: int) -> tuple[float, float, float]:
 class ViewerBase:
     """The server and scene shared by the live and the replay viewers.
 
-    The render thread draws at most at :data:`RENDER_HZ` and is busy at most
-    :data:`RENDER_SHARE` of the time (a slow scene is drawn less often, never slower).
+    The render thread draws at most at :data:`RENDER_HZ` and takes at most
+    :data:`RENDER_SHARE` of the CPU the control thread gets (a slow scene is drawn less
+    often, never slower).
 
     Args:
         runners: one per copy of the scene (two for a split view).
@@ -71,16 +128,37 @@ class ViewerBase:
         self.server.scene.set_up_direction("+z")
         self.server.scene.add_grid("/grid", width=4.0, height=4.0, cell_size=0.1)
         task = runners[0].task
+        camera = self.server.initial_camera
+        camera.position, camera.look_at = initial_camera(task, len(runners))
         self.views = [
             make_view(self.server, s, chr(ord("a") + i), split_offset(task, i), top_k)
             for i, s in enumerate(runners)
         ]
         self.render_meter = RateMeter()
+        #: Frames drawn, and the render thread's CPU seconds, since the start.
+        self.frames, self.render_cpu = 0, 0.0
         self.draw_enabled = True
+        #: The control thread's CPU rate, which the drawing threads' CPU is capped by
+        #: (subclasses set its ``thread``).
+        self.control_cpu = ThreadCpu()
         self._stop = threading.Event()
-        self._render_thread = threading.Thread(
-            target=self._render_main, name="l2o-viz-render", daemon=True
-        )
+        self._drawn, self._next_judge = 0, 0.0
+        self._threads = [
+            threading.Thread(
+                target=self._paced,
+                args=(self._draw_frame, 1.0 / RENDER_HZ, RENDER_SHARE),
+                name="l2o-viz-render",
+                daemon=True,
+            ),
+            # Readouts and success judgements (which grow with the episode) in a thread of
+            # their own, so a slow judgement delays no frame.
+            threading.Thread(
+                target=self._paced,
+                args=(self._refresh_readout, READOUT_PERIOD, READOUT_SHARE),
+                name="l2o-viz-readout",
+                daemon=True,
+            ),
+        ]
         self.readout = self.server.gui.add_markdown("starting")
         self._success = [False] * len(runners)
 
@@ -95,31 +173,42 @@ class ViewerBase:
     def stats_text(self) -> str:
         return f"render {self.render_meter.rate:.1f} Hz"
 
-    def _render_main(self) -> None:
-        period = 1.0 / RENDER_HZ
-        drawn = 0
-        next_readout = next_judge = 0.0
+    def _paced(self, work, period: float, share: float) -> None:
+        """Run ``work()`` every ``period`` s at most, resting after each call of c CPU
+        seconds at least c * (1 / s - 1), s = ``share`` times the control thread's CPU
+        rate (at least :data:`MIN_SHARE`); returns when stopped. Any exception is logged
+        (drawing must never take the page down)."""
         while not self._stop.is_set():
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.thread_time()
             try:
-                version, snaps = self.latest()
-                if self.draw_enabled and version != drawn and snaps:
-                    with self.server.atomic():
-                        for view, snap in zip(self.views, snaps):
-                            view.draw(snap)
-                    drawn = version
-                    self.render_meter.tick()
-                if start >= next_judge:
-                    next_judge = start + JUDGE_PERIOD
-                    self._success = [s.success() for s in self.judged_runners()]
-                if start >= next_readout and snaps:
-                    next_readout = start + READOUT_PERIOD
-                    self.readout.content = self.readout_text(snaps)
-                    self.on_readout()
-            except Exception:  # drawing must never take the page down
+                work()
+            except Exception:
                 logger.exception("drawing failed")
-            busy = time.perf_counter() - start
-            self._stop.wait(max(period - busy, busy * (1.0 / RENDER_SHARE - 1.0)))
+            busy, cpu = time.perf_counter() - start, time.thread_time() - cpu
+            allowed = max(share * self.control_cpu.rate(), MIN_SHARE)
+            self._stop.wait(max(period - busy, cpu * (1.0 / allowed - 1.0)))
+
+    def _draw_frame(self) -> None:
+        cpu = time.thread_time()
+        version, snaps = self.latest()
+        if self.draw_enabled and version != self._drawn and snaps:
+            with self.server.atomic():
+                for view, snap in zip(self.views, snaps):
+                    view.draw(snap)
+            self._drawn = version
+            self.frames += 1
+            self.render_meter.tick()
+        self.render_cpu += time.thread_time() - cpu
+
+    def _refresh_readout(self) -> None:
+        _, snaps = self.latest()
+        now = time.perf_counter()
+        if now >= self._next_judge:
+            self._next_judge = now + JUDGE_PERIOD
+            self._success = [s.success() for s in self.judged_runners()]
+        if snaps:
+            self.readout.content = self.readout_text(snaps)
+            self.on_readout()
 
     def judged_runners(self) -> list[Runner]:
         return self.runners
@@ -141,12 +230,14 @@ class ViewerBase:
         return "\n".join(lines)
 
     def start(self):
-        self._render_thread.start()
+        for thread in self._threads:
+            thread.start()
         return self
 
     def stop(self) -> None:
         self._stop.set()
-        self._render_thread.join(5.0)
+        for thread in self._threads:
+            thread.join(5.0)
         self.server.stop()
 
 
@@ -174,7 +265,9 @@ class Viewer(ViewerBase):
     ):
         super().__init__(runners, host, port, top_k)
         self.methods = dict(methods or {})
+        self._undrawn_hz = 0.0  # the loop's rate last seen with drawing off (0: not yet)
         self.loop = ControlLoop(runners, rate_hz=rate_hz, paused=paused)
+        self.control_cpu.thread = self.loop.thread
         self._build_gui()
         view = self.views[0]
         if isinstance(view, FrankaView) and "goal" in runners[0].task.context_keys:
@@ -190,7 +283,10 @@ class Viewer(ViewerBase):
     def stats_text(self) -> str:
         s = self.loop.stats
         ms = ", ".join(f"{m:.1f}" for m in s.ms_per_step)
-        return f"control loop {s.steps_per_s:.1f} Hz ({ms} ms/step), " + super().stats_text()
+        if not self.draw_enabled:  # the loop alone: what the rate with drawing compares to
+            self._undrawn_hz = s.steps_per_s
+        off = f"; with drawing off {self._undrawn_hz:.1f} Hz" if self._undrawn_hz else ""
+        return f"control loop {s.steps_per_s:.1f} Hz ({ms} ms/step{off}), " + super().stats_text()
 
     # -- GUI ---------------------------------------------------------------------------------
     def _build_gui(self) -> None:
@@ -217,9 +313,9 @@ class Viewer(ViewerBase):
             folder = gui.add_folder(f"{chr(ord('A') + i)}: {runner.label}")
             self._folders.append(folder)
             with folder:
-                options = [*self.rules, *self.methods]
+                options = [*self.rules, *self.method_options]
                 current = runner.config.update.get("name", "mppi")
-                start = runner.label if runner.label in self.methods else current
+                start = self.option_of(runner.label) if runner.label in self.methods else current
                 dropdown = gui.add_dropdown("update rule", options, initial_value=start)
                 dropdown.on_update(lambda e, s=runner: self._choose_rule(s, e.target.value))
                 controller_controls(gui, runner.controller.config, self._requester(runner))
@@ -235,9 +331,19 @@ class Viewer(ViewerBase):
 
         return request
 
+    def option_of(self, method: str) -> str:
+        """The dropdown entry of ``method`` (suffixed where a rule has its name: a trained
+        ``learned`` is not the untrained rule ``learned``)."""
+        return f"{method} (trained)" if method in self.rules else method
+
+    @property
+    def method_options(self) -> dict[str, str]:
+        """Dropdown entry -> method name, for the methods."""
+        return {self.option_of(m): m for m in self.methods}
+
     def _choose_rule(self, runner: Runner, choice: str) -> None:
-        if choice in self.methods:
-            error = runner.request(config=self.methods[choice])
+        if choice in self.method_options:
+            error = runner.request(config=self.methods[self.method_options[choice]])
         else:
             error = runner.request({"update": {"name": choice}})
         self.status.content = f"config error: {error}" if error else ""
