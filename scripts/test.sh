@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 python3 -m venv .venv
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
-python -m pip install -q -c constraints.txt -e ".[dev,franka,bench,viz]"
+python -m pip install -q -c constraints.txt -e ".[dev,franka,bench,viz,tune]"
 # Headless Chromium for the viewer's screenshot test (skipped without it). Slow on a fresh
 # machine (about a minute): L2O_SKIP_CHROMIUM=1 leaves it out; never fatal without apt.
 if [ -z "${L2O_SKIP_CHROMIUM:-}" ] && ! command -v chromium >/dev/null && command -v apt-get >/dev/null; then
