@@ -81,13 +81,14 @@ def test_foreign_safetensors_and_unshipped_presets_are_refused(tmp_path, capsys)
         ckpt.load(tmp_path / "bad.safetensors", "update", "update.checkpoint")
     assert main(["eval", "franka_reacher_l2o", "--pretrained", "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert "--pretrained: no shipped learner for 'franka_reacher_l2o'; shipped: cartpole_l2o" in err
+    shipped = ", ".join(pretrained.available())
+    assert f"--pretrained: no shipped learner for 'franka_reacher_l2o'; shipped: {shipped}" in err
     assert main(["eval", "cartpole", "--pretrained", "cartpole_l2o", "--no-progress"]) == 2
     assert "no eval.methods.l2o" in capsys.readouterr().err
 
 
 def test_the_shipped_learner_is_package_data_with_a_model_card():
-    assert pretrained.available() == ["cartpole_l2o"]
+    assert "cartpole_l2o" in pretrained.available()
     folder = pretrained.pretrained_dir("cartpole_l2o")
     files = list(folder.iterdir())
     assert sum(p.stat().st_size for p in files) < 60e6
@@ -121,3 +122,46 @@ def test_pretrained_reproduces_the_committed_per_episode_flags(tmp_path):
     }
     got = {r["num_samples"]: r["success_per_episode"] for r in again["rows"]}
     assert got == expected
+
+
+#: The committed 150-episode evals of the shipped Franka Obstacles learner (N = 64, 32, 16).
+OBSTACLES = ROOT / "results" / "franka_obstacles"
+#: Its splits with a committed eval of the shipped files (test, three obstacles, mismatch).
+EVALS = ("l2o_pretrained",)
+
+
+def test_the_obstacles_learner_is_the_presets_recipe():
+    """The shipped Franka Obstacles networks are what the franka_obstacles_l2o preset trains
+    (learned_residual, orthogonal correction, width 1024, one per learner count, for the
+    task's horizon and the arm's 7 joints, imitating the 512-sample expert), they load into
+    that network, and the committed evals ran exactly these files."""
+    from l2o.api import load_config
+
+    preset = load_config("franka_obstacles_l2o")
+    train, learner = preset["train"], preset["train"]["learner"]
+    folder = pretrained.pretrained_dir("franka_obstacles_l2o")
+    assert sum(p.stat().st_size for p in folder.glob("*.safetensors")) <= 25e6
+    every = pretrained.PRETRAINED_DIR.glob("*/*.safetensors")
+    assert sum(p.stat().st_size for p in every) <= 60e6  # all shipped learners together
+    entries = yaml.safe_load((folder / "learned.yaml").read_text())["samples"]
+    assert sorted(entries) == sorted(train["learner_samples"])
+    for m, entry in entries.items():
+        config = entry["config"]
+        assert config["update"]["name"] == learner["name"]
+        assert config["controller"]["noise_std"] == train["expert"]["controller"]["noise_std"]
+        assert config["controller"]["horizon"] == preset["controller"]["horizon"]
+        data = ckpt.load(folder / config["update"]["checkpoint"], "update")
+        assert (data["learner_samples"], data["expert_samples"]) == (m, train["expert_samples"])
+        spec = NetSpec(**data["meta"])
+        assert (spec.hidden, spec.correction, spec.prior) == (1024, "orthogonal", "mppi")
+        # The M samples plus the shifted mean and the previous best, as the controller runs.
+        assert (spec.horizon, spec.action_dim, spec.num_samples) == (30, 7, m + 2)
+        net = UpdateNet(spec)
+        net.load_state_dict(data["model"])  # strict: every tensor of the network, no other
+    card = (folder / "README.md").read_text()
+    for word in ("franka_obstacles-v1", "l2o --threads 1 train franka_obstacles_l2o"):
+        assert word in card, word
+    fingerprint = pretrained.fingerprint("franka_obstacles_l2o")
+    for split in EVALS:
+        committed = json.loads((OBSTACLES / split / "l2o" / "eval.json").read_text())
+        assert committed["pretrained"] == fingerprint, split

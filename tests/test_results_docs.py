@@ -21,7 +21,11 @@ import pytest
 from l2o.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = ("README.md", "docs/results.md", "l2o/pretrained/cartpole_l2o/README.md")
+PAGES = (
+    "README.md",
+    "docs/results.md",
+    *sorted(str(p.relative_to(ROOT)) for p in ROOT.glob("l2o/pretrained/*/README.md")),
+)
 MARK = re.compile(r"^<!-- (l2o report .+?) -->$")
 
 
