@@ -24,8 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGES = (
     "README.md",
     "docs/results.md",
-    "l2o/pretrained/cartpole_l2o/README.md",
-    "l2o/pretrained/franka_reacher_l2o/README.md",
+    *sorted(str(p.relative_to(ROOT)) for p in ROOT.glob("l2o/pretrained/*/README.md")),
 )
 MARK = re.compile(r"^<!-- (l2o report .+?) -->$")
 
