@@ -288,7 +288,7 @@ def test_split_cpu_launch_in_a_forked_child(problem):
     assert torch.equal(torch.tensor(queue.get()), want)
 
 
-@pytest.mark.parametrize("n", [64, 65, 71])
+@pytest.mark.parametrize("n", [24, 64, 65, 71])
 def test_lanes_kernel_is_bit_identical_to_the_scalar_kernel(n):
     """The CPU's 8-samples-per-thread kernel (costs without orientation) gives the scalar
     kernel's costs bit for bit, for sample counts around its lane count and split into

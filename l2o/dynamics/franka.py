@@ -74,7 +74,7 @@ class FrankaConfig:
     cpu_lanes: bool = True
     """On the CPU, roll out 8 samples per kernel thread in vector form where the kernel
     has that form (costs of Franka terms without orientation, no states): the same floats,
-    fewer instructions per sample."""
+    one vector instruction for 8 samples."""
     cpu_min_chunk: int = 256
     """Fewest (environment, sample) threads per chunk of a split CPU launch: smaller
     launches are split into fewer chunks (handing a chunk to a pool thread has a fixed
@@ -405,9 +405,10 @@ class FrankaDynamics(_FrankaBase):
 
         b, n, h, _ = tensors[1].shape
         width = self._k.LANES
-        # the lanes kernel rolls out whole groups of LANES samples: from 8 groups on, the
-        # last group's unused lanes cost less than the vector form saves
-        lanes = self.config.cpu_lanes and flags == (True, False, False) and n >= 8 * width
+        # the lanes kernel rolls out whole groups of LANES samples at ~4x the scalar
+        # kernel's speed per sample: from one full group on, the last group's unused lanes
+        # cost less than the vector form saves
+        lanes = self.config.cpu_lanes and flags == (True, False, False) and n >= width
         chunks = self._chunks.get((b, n, lanes))
         if chunks is None:
             chunks = self._chunks[b, n, lanes] = self.cpu_chunks(b, n, width if lanes else 1)

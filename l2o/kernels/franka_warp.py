@@ -24,8 +24,8 @@ Conventions (shared with :mod:`l2o.robots.panda` and the torch reference):
 Warp quaternions are (x, y, z, w); goal quaternions come in (w, x, y, z) like MuJoCo's.
 
 :func:`rollout_cost_lanes_kernel` is the same rollout and costs (no orientation term, no
-states) over ``LANES`` samples per thread, for the CPU, where Warp runs a launch's threads
-one after the other: same floats, fewer instructions per sample.
+states) over ``LANES`` samples per thread in C++ vector types, for the CPU, where Warp runs
+a launch's threads one after the other: same floats, one vector instruction for 8 samples.
 """
 
 from __future__ import annotations
@@ -258,46 +258,207 @@ def rollout_kernel(
 
 #: samples per thread of :func:`rollout_cost_lanes_kernel` (one AVX register of floats)
 LANES = 8
-vec8 = wp.types.vector(length=LANES, dtype=wp.float32)
-lanes7 = wp.types.matrix(shape=(NUM_JOINTS, LANES), dtype=wp.float32)
-lanes9 = wp.types.matrix(shape=(9, LANES), dtype=wp.float32)
-lanes3 = wp.types.matrix(shape=(3, LANES), dtype=wp.float32)
-ivec8 = wp.types.vector(length=LANES, dtype=wp.int32)
+
+# The lanes kernel's body in C++ with the compiler's 8-wide vector types: the same loop in
+# Warp's vec8 compiles to scalar instructions (Warp's vector operators work element by
+# element and the optimiser splits the vectors into scalars it cannot regroup), these
+# compile to one AVX instruction per operation. Every operation is the scalar kernel's in
+# its order and IEEE per lane (no contraction into fused multiply-adds; max/min/clamp/abs
+# as Warp's scalar ones), so the costs are bit for bit those of rollout_kernel.
+_LANES_SNIPPET = r"""
+#if !defined(__CUDA_ARCH__)
+{
+#pragma clang fp contract(off)
+    typedef float v8 __attribute__((ext_vector_type(8)));
+    typedef int v8i __attribute__((ext_vector_type(8)));
+    // Warp's max/min on floats: (a >= b) ? a : ((b == b) ? b : a), lane by lane
+    #define L2O_SEL(m, x, y) ((v8)((((v8i)(x)) & (m)) | (((v8i)(y)) & ~(m))))
+    #define L2O_MAX(x, y) L2O_SEL((x) >= (y), x, L2O_SEL((y) == (y), y, x))
+    #define L2O_MIN(x, y) L2O_SEL((x) <= (y), x, L2O_SEL((y) == (y), y, x))
+    #define L2O_ABS(x) ((v8)(((v8i)(x)) & 0x7fffffff))
+    const int horizon = actions.shape[2];
+    const int last = actions.shape[1] - 1;
+    const char* row[8];
+    int idx[8];
+    for (int k = 0; k < 8; ++k) {
+        idx[k] = wp::min(8 * group + k, last);
+        row[k] = (const char*)wp::address(actions, b, idx[k], 0, 0);
+    }
+    const int sh = actions.strides[2];
+    const int sj = actions.strides[3];
+    v8 q[7], dq[7], ddq_prev[7], cq[7], sq[7];
+    const float margin = *wp::address(w, QLIM_MARGIN);
+    const float vscale = *wp::address(w, VLIM_SCALE);
+    for (int j = 0; j < 7; ++j) {
+        const float q0 = *wp::address(state, b, j);
+        q[j] = q0;
+        dq[j] = *wp::address(state, b, 7 + j);
+        cq[j] = wp::cos(q0);
+        sq[j] = wp::sin(q0);
+        ddq_prev[j] = 0.0f;
+    }
+    float t = *wp::address(state, b, 21);
+    float t_end = t;
+    for (int h = 0; h < horizon; ++h) t_end = t_end + *wp::address(dts, h);
+    const float g0 = *wp::address(goal, b, 0);
+    const float g1 = *wp::address(goal, b, 1);
+    const float g2 = *wp::address(goal, b, 2);
+    const wp::vec3 ee_p = wp::transform_get_translation(*wp::address(ee, 0));
+    const float w_goal = *wp::address(w, W_GOAL);
+    const float w_qlim = *wp::address(w, W_QLIM);
+    const float w_vlim = *wp::address(w, W_VLIM);
+    const float w_stop = *wp::address(w, W_STOP);
+    const float a_stop = *wp::address(w, STOP_DECEL);
+    const float w_smooth = *wp::address(w, W_SMOOTH);
+    const float w_effort = *wp::address(w, W_EFFORT);
+    const v8 one = 1.0f;
+    const v8 zero = 0.0f;
+    v8 total = 0.0f;
+    for (int h = 0; h < horizon; ++h) {
+        const float dt = *wp::address(dts, h);
+        t = t + dt;
+        const float t_left = t_end - t;
+        v8 c = 0.0f;
+        for (int j = 0; j < 7; ++j) {
+            v8 a;
+            for (int k = 0; k < 8; ++k) a[k] = *(const float*)(row[k] + h * sh + j * sj);
+            const v8 lo = *wp::address(limits, 0, j);
+            const v8 hi = *wp::address(limits, 1, j);
+            a = L2O_MIN(L2O_MAX(lo, a), hi);
+            v8 ad = a * dt;
+            const v8 v = dq[j] + ad;
+            v8 vd = v * dt;
+            const v8 p = q[j] + vd;
+            dq[j] = v;
+            q[j] = p;
+            const v8 delta = v * dt;
+            const v8 d2 = delta * delta;
+            v8 x = d2 / 42.0f; x = one - x;
+            v8 y = d2 / 20.0f; y = y * x; y = one - y;
+            v8 z = d2 / 6.0f; z = z * y; z = one - z;
+            const v8 sd = delta * z;
+            x = d2 / 30.0f; x = one - x;
+            y = d2 / 12.0f; y = y * x; y = one - y;
+            z = d2 / 2.0f; z = z * y;
+            const v8 cd = one - z;
+            v8 m1 = cq[j] * cd; v8 m2 = sq[j] * sd;
+            v8 cn = m1 - m2;
+            m1 = sq[j] * cd; m2 = cq[j] * sd;
+            v8 sn = m1 + m2;
+            m1 = cn * cn; m2 = sn * sn;
+            v8 kk = m1 + m2; kk = 0.5f * kk; kk = 1.5f - kk;
+            cn = cn * kk;
+            sn = sn * kk;
+            // rare (a large step): sin and cos for the lanes past the polynomial's range
+            const v8i big = L2O_ABS(delta) > 0.25f;
+            if (__builtin_reduce_or(big)) {
+                for (int k = 0; k < 8; ++k) {
+                    if (big[k]) {
+                        cn[k] = wp::cos(p[k]);
+                        sn[k] = wp::sin(p[k]);
+                    }
+                }
+            }
+            cq[j] = cn;
+            sq[j] = sn;
+            const v8 qhi = *wp::address(limits, 3, j) - margin;
+            const v8 qlo = *wp::address(limits, 2, j) + margin;
+            v8 e1 = p - qhi; e1 = L2O_MAX(e1, zero);
+            v8 e2 = qlo - p; e2 = L2O_MAX(e2, zero);
+            e1 = e1 + e2; e1 = w_qlim * e1; c = c + e1;
+            const v8 av = L2O_ABS(v);
+            const v8 vmax = vscale * *wp::address(limits, 4, j);
+            e1 = av - vmax; e1 = L2O_MAX(e1, zero); e1 = w_vlim * e1; c = c + e1;
+            const v8 allowed = a_stop * t_left;
+            v8 over = av - allowed; over = L2O_MAX(over, zero);
+            e1 = w_stop * over; e1 = e1 * over; c = c + e1;
+            e1 = w_effort * a; e1 = e1 * a; c = c + e1;
+            if (h > 0) {
+                const v8 da = a - ddq_prev[j];
+                e1 = w_smooth * da; e1 = e1 * da; c = c + e1;
+            }
+            ddq_prev[j] = a;
+        }
+        // dh_link_cs on 8 samples: rot (3x3, row-major) and pos
+        v8 rot[9] = {one, zero, zero, zero, one, zero, zero, zero, one};
+        v8 pos[3] = {zero, zero, zero};
+        for (int j = 0; j < 7; ++j) {
+            const wp::vec3 off = *wp::address(offsets, j);
+            const wp::vec2 al = *wp::address(alphas, j);
+            const float ca = al[0];
+            const float sa = al[1];
+            v8 out[9];
+            for (int i = 0; i < 3; ++i) {
+                v8 r = rot[3 * i] * off[0];
+                v8 s = rot[3 * i + 1] * off[1]; r = r + s;
+                s = rot[3 * i + 2] * off[2]; r = r + s;
+                pos[i] = pos[i] + r;
+            }
+            for (int i = 0; i < 3; ++i) {
+                const v8 c0 = rot[3 * i];
+                const v8 r1 = rot[3 * i + 1];
+                const v8 r2 = rot[3 * i + 2];
+                v8 u = r1 * ca; v8 s = r2 * sa; const v8 c1 = u + s;
+                u = r2 * ca; s = r1 * sa; const v8 c2 = u - s;
+                u = c0 * cq[j]; s = c1 * sq[j]; out[3 * i] = u + s;
+                u = c1 * cq[j]; s = c0 * sq[j]; out[3 * i + 1] = u - s;
+                out[3 * i + 2] = c2;
+            }
+            for (int i = 0; i < 9; ++i) rot[i] = out[i];
+        }
+        float wg = w_goal;
+        if (h == horizon - 1) wg = wg + *wp::address(w, W_GOAL_TERMINAL);
+        v8 ex[3];
+        for (int i = 0; i < 3; ++i) {
+            v8 r = rot[3 * i] * ee_p[0];
+            v8 s = rot[3 * i + 1] * ee_p[1]; r = r + s;
+            s = rot[3 * i + 2] * ee_p[2]; r = r + s;
+            ex[i] = pos[i] + r;
+        }
+        // wp.length's sum of squares, in its order
+        const v8 dx = ex[0] - g0;
+        const v8 dy = ex[1] - g1;
+        const v8 dz = ex[2] - g2;
+        v8 len = dx * dx;
+        v8 s = dy * dy; len = len + s;
+        s = dz * dz; len = len + s;
+        for (int k = 0; k < 8; ++k) len[k] = wp::sqrt(len[k]);
+        s = wg * len; s = c + s;
+        total = total + s;
+    }
+    for (int k = 0; k < 8; ++k) *wp::address(cost_out, b, idx[k]) = total[k];
+    #undef L2O_SEL
+    #undef L2O_MAX
+    #undef L2O_MIN
+    #undef L2O_ABS
+}
+#endif
+"""
+# the cost parameters' slots, as numbers in the C++
+for _name in "QLIM_MARGIN VLIM_SCALE W_GOAL W_GOAL_TERMINAL W_QLIM W_VLIM W_STOP".split() + [
+    "STOP_DECEL",
+    "W_SMOOTH",
+    "W_EFFORT",
+]:
+    _LANES_SNIPPET = _LANES_SNIPPET.replace(f"(w, {_name})", f"(w, {globals()[_name]})")
+del _name
 
 
-@wp.func
-def hinge8(x: vec8) -> vec8:
-    return wp.max(x, vec8())
-
-
-@wp.func
-def fill8(x: float) -> vec8:
-    return vec8(x, x, x, x, x, x, x, x)
-
-
-@wp.func
-def dh_link8(rot: lanes9, pos: lanes3, offset: wp.vec3, cs_alpha: wp.vec2, cq: vec8, sq: vec8):
-    """:func:`dh_link_cs` on LANES samples at once, the same operations in the same order:
-    ``rot`` (9, LANES) row-major entries, ``pos`` (3, LANES)."""
-    new_pos = lanes3()
-    for i in range(3):
-        r = rot[3 * i] * offset[0]
-        r = r + rot[3 * i + 1] * offset[1]
-        r = r + rot[3 * i + 2] * offset[2]
-        new_pos[i] = pos[i] + r
-    ca = cs_alpha[0]
-    sa = cs_alpha[1]
-    out = lanes9()
-    for i in range(3):
-        c0 = rot[3 * i]
-        r1 = rot[3 * i + 1]
-        r2 = rot[3 * i + 2]
-        c1 = r1 * ca + r2 * sa
-        c2 = r2 * ca - r1 * sa
-        out[3 * i] = wp.cw_mul(c0, cq) + wp.cw_mul(c1, sq)
-        out[3 * i + 1] = wp.cw_mul(c1, cq) - wp.cw_mul(c0, sq)
-        out[3 * i + 2] = c2
-    return out, new_pos
+@wp.func_native(_LANES_SNIPPET)
+def _rollout_cost_lanes(
+    state: wp.array2d(dtype=float),
+    actions: wp.array4d(dtype=float),
+    dts: wp.array(dtype=float),
+    offsets: wp.array(dtype=wp.vec3),
+    alphas: wp.array(dtype=wp.vec2),
+    ee: wp.array(dtype=wp.transform),
+    limits: wp.array2d(dtype=float),
+    goal: wp.array2d(dtype=float),
+    w: wp.array(dtype=float),
+    cost_out: wp.array2d(dtype=float),
+    b: int,
+    group: int,
+): ...
 
 
 @wp.kernel
@@ -314,116 +475,12 @@ def rollout_cost_lanes_kernel(
     cost_out: wp.array2d(dtype=float),
 ):
     """:func:`rollout_kernel`'s costs (``compute_cost``, no orientation term, no states)
-    with LANES samples per thread: thread (b, g) rolls out samples LANES g .. LANES g +
-    LANES - 1 (past the last one: the last, again) in vector form, every operation the
-    scalar kernel's in the same order, so the costs are bit for bit the same.
+    with LANES samples per thread, CPU only: thread (b, g) rolls out samples LANES g ..
+    LANES g + LANES - 1 (past the last one: the last, again) in vector form, every
+    operation the scalar kernel's in the same order, so the costs are bit for bit the same.
     ``cost_out`` (B, N); the other arguments as for :func:`rollout_kernel`.
     """
     b, group = wp.tid()
-    horizon = actions.shape[2]
-    last = actions.shape[1] - 1
-    idx = ivec8()
-    for k in range(LANES):
-        idx[k] = wp.min(LANES * group + k, last)
-    q = lanes7()
-    dq = lanes7()
-    ddq_prev = lanes7()
-    cq = lanes7()
-    sq = lanes7()
-    margin = w[QLIM_MARGIN]
-    vscale = w[VLIM_SCALE]
-    for j in range(NUM_JOINTS):
-        q0 = state[b, j]
-        q[j] = fill8(q0)
-        dq[j] = fill8(state[b, NUM_JOINTS + j])
-        cq[j] = fill8(wp.cos(q0))
-        sq[j] = fill8(wp.sin(q0))
-    t = state[b, 3 * NUM_JOINTS]
-    t_end = t
-    for h in range(horizon):
-        t_end += dts[h]
-    g = wp.vec3(goal[b, 0], goal[b, 1], goal[b, 2])
-    ee_p = wp.transform_get_translation(ee[0])
-    w_goal = w[W_GOAL]
-    w_qlim = w[W_QLIM]
-    w_vlim = w[W_VLIM]
-    w_stop = w[W_STOP]
-    a_stop = w[STOP_DECEL]
-    w_smooth = w[W_SMOOTH]
-    w_effort = w[W_EFFORT]
-    one = fill8(1.0)
-    total = vec8()
-    for h in range(horizon):
-        dt = dts[h]
-        t += dt
-        t_left = t_end - t
-        c = vec8()
-        for j in range(NUM_JOINTS):
-            a = vec8()
-            for k in range(LANES):
-                a[k] = actions[b, idx[k], h, j]
-            a = wp.min(wp.max(fill8(limits[0, j]), a), fill8(limits[1, j]))
-            v = dq[j] + a * dt
-            p = q[j] + v * dt
-            dq[j] = v
-            q[j] = p
-            delta = v * dt
-            d2 = wp.cw_mul(delta, delta)
-            sd = wp.cw_mul(
-                delta, one - wp.cw_mul(d2 / 6.0, one - wp.cw_mul(d2 / 20.0, one - d2 / 42.0))
-            )
-            cd = one - wp.cw_mul(d2 / 2.0, one - wp.cw_mul(d2 / 12.0, one - d2 / 30.0))
-            cc = cq[j]
-            ss = sq[j]
-            cn = wp.cw_mul(cc, cd) - wp.cw_mul(ss, sd)
-            sn = wp.cw_mul(ss, cd) + wp.cw_mul(cc, sd)
-            kk = fill8(1.5) - 0.5 * (wp.cw_mul(cn, cn) + wp.cw_mul(sn, sn))
-            cn = wp.cw_mul(cn, kk)
-            sn = wp.cw_mul(sn, kk)
-            # rare (a large step): sin and cos for the lanes past the polynomial's range
-            if wp.max(wp.abs(delta)) > 0.25:
-                for k in range(LANES):
-                    if wp.abs(delta[k]) > 0.25:
-                        cn[k] = wp.cos(p[k])
-                        sn[k] = wp.sin(p[k])
-            cq[j] = cn
-            sq[j] = sn
-            qhi = fill8(limits[3, j] - margin)
-            qlo = fill8(limits[2, j] + margin)
-            c = c + w_qlim * (hinge8(p - qhi) + hinge8(qlo - p))
-            av = wp.abs(v)
-            c = c + w_vlim * hinge8(av - fill8(vscale * limits[4, j]))
-            over = hinge8(av - fill8(a_stop * t_left))
-            c = c + wp.cw_mul(w_stop * over, over)
-            c = c + wp.cw_mul(w_effort * a, a)
-            if h > 0:
-                da = a - ddq_prev[j]
-                c = c + wp.cw_mul(w_smooth * da, da)
-            ddq_prev[j] = a
-        rot = lanes9()
-        rot[0] = one
-        rot[4] = one
-        rot[8] = one
-        pos = lanes3()
-        for j in range(NUM_JOINTS):
-            rot, pos = dh_link8(rot, pos, offsets[j], alphas[j], cq[j], sq[j])
-        wg = w_goal
-        if h == horizon - 1:
-            wg += w[W_GOAL_TERMINAL]
-        ex = lanes3()
-        for i in range(3):
-            r = rot[3 * i] * ee_p[0]
-            r = r + rot[3 * i + 1] * ee_p[1]
-            r = r + rot[3 * i + 2] * ee_p[2]
-            ex[i] = pos[i] + r
-        # wp.length's sum of squares, in its order
-        dx = ex[0] - fill8(g[0])
-        dy = ex[1] - fill8(g[1])
-        dz = ex[2] - fill8(g[2])
-        sq_len = wp.cw_mul(dx, dx)
-        sq_len = sq_len + wp.cw_mul(dy, dy)
-        sq_len = sq_len + wp.cw_mul(dz, dz)
-        for k in range(LANES):
-            total[k] = total[k] + (c[k] + wg * wp.sqrt(sq_len[k]))
-    for k in range(LANES):
-        cost_out[b, idx[k]] = total[k]
+    _rollout_cost_lanes(
+        state, actions, dts, offsets, alphas, ee, limits, goal, w, cost_out, b, group
+    )
