@@ -319,3 +319,21 @@ def test_an_env_without_finite_costs_keeps_its_recurrent_state():
     assert out.all_nonfinite.tolist() == [True, False]
     assert out.state["count"][0].eq(0).all() and out.state["count"][1].eq(1).all()
     assert out.mean[0].eq(0).all() and out.mean[1].eq(1).all()
+
+
+def test_kept_work_buffer_gives_the_plain_masked_product_step_after_step():
+    """The CPU work buffer (rows of unused samples cleared, few weighing samples multiplied
+    alone) holds ``where(used, w * U, 0)`` bit for bit, +0 included, over steps whose sets
+    of weighing samples shrink, grow and hold NaN controls."""
+    g = torch.Generator().manual_seed(1)
+    rule = mppi()
+    samples = torch.randn(B, N, H, A, generator=g)
+    samples[0, 3, 1, 0] = torch.nan
+    for used_count in (N, 2, 5, N - 1, 0, 1):
+        w = torch.rand(B, N, 1, 1, generator=g)
+        w[:, used_count:] = 0.0
+        w[1, 0] = torch.nan if used_count else 0.0
+        used = w != 0
+        want = torch.where(used, w * samples, 0.0)
+        got = rule._masked_product(w, samples, used)
+        assert torch.equal(got.view(torch.int32), want.view(torch.int32))

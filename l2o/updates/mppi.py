@@ -85,6 +85,9 @@ class MPPIUpdate(UpdateRule):
     Config = MPPIConfig
     #: The CPU work buffer of :meth:`_masked_product`, (B, N, H, A), kept between steps.
     _work: torch.Tensor | None = None
+    #: Rows (indices into the B N rows of ``_work``) that may hold non-zeros; every other
+    #: row of ``_work`` is +0.
+    _work_rows: torch.Tensor | None = None
 
     def _masked_product(
         self, w: torch.Tensor, samples: torch.Tensor, used: torch.Tensor
@@ -94,7 +97,11 @@ class MPPIUpdate(UpdateRule):
         On the CPU a fresh tensor of this size (tens of MB at B = 128, N = 512) costs more
         in page faults than the arithmetic, so the product goes into a work buffer kept
         between steps (same values, same layout: the sum over N that follows is unchanged).
-        Elsewhere, or where autograd tracks the inputs, it is the plain expression.
+        Its rows of unused samples are +0; where few samples weigh (a low temperature) only
+        their rows are multiplied and the previous step's rows cleared, else the product
+        is taken in full and the other rows cleared (``masked_fill`` with a broadcast mask
+        is several times slower than either). Elsewhere, or where autograd tracks the
+        inputs, it is the plain expression.
         """
         grad = torch.is_grad_enabled() and (w.requires_grad or samples.requires_grad)
         if samples.device.type != "cpu" or grad or not samples.is_contiguous():
@@ -102,10 +109,21 @@ class MPPIUpdate(UpdateRule):
         dtype = torch.promote_types(w.dtype, samples.dtype)
         buf = self._work
         if buf is None or buf.shape != samples.shape or buf.dtype != dtype:
-            buf = torch.empty(samples.shape, dtype=dtype)
-            self._work = buf
-        torch.mul(w, samples, out=buf)
-        return buf.masked_fill_(~used, 0.0)
+            buf = self._work = torch.zeros(samples.shape, dtype=dtype)
+            self._work_rows = None
+        rows_n = samples.shape[0] * samples.shape[1]
+        flat = buf.view(rows_n, -1)
+        rows = used.reshape(rows_n).nonzero().squeeze(1)
+        if 4 * rows.numel() > rows_n:
+            torch.mul(w, samples, out=buf)
+            flat.index_fill_(0, (~used).reshape(rows_n).nonzero().squeeze(1), 0.0)
+        else:
+            if self._work_rows is not None:
+                flat.index_fill_(0, self._work_rows, 0.0)
+            weights = w.reshape(rows_n, 1)[rows]
+            flat.index_copy_(0, rows, torch.mul(weights, samples.reshape(rows_n, -1)[rows]))
+        self._work_rows = rows
+        return buf
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
         """Sample weights, (B, N)."""
