@@ -200,6 +200,7 @@ class MPCController(TensorDictModuleBase):
                 )
         self._action_generator = torch.Generator().manual_seed(config.seed + 1)
         self._candidate_buffer: torch.Tensor | None = None
+        self._fused_sampler = None  # l2o.kernels.sampling_warp.Sampler, made on first use
         self._constants: dict[tuple, dict[str, torch.Tensor]] = {}
         self._layouts: dict[tuple, tuple] = {}
 
@@ -311,7 +312,24 @@ class MPCController(TensorDictModuleBase):
 
     def _sample_into(self, out, mean, cov, eps, bounds) -> torch.Tensor:
         """:meth:`sample_controls` written into ``out`` (B, N, H, A), without temporaries
-        (the same operations in the same order, so the same values)."""
+        (the same operations in the same order, so the same values); on the CPU in one
+        pass (:mod:`l2o.kernels.sampling_warp`) where the bounds are one nonzero scalar
+        pair (or there is no clip) and the tensors are float32."""
+        if out.device.type == "cpu" and out.dtype == torch.float32 and not eps.requires_grad:
+            scalar = None
+            if self.config.clip_samples:
+                low, high = bounds if bounds is not None else self._bounds(mean)
+                lo, hi = set(low.tolist()), set(high.tolist())
+                if len(lo) == 1 and len(hi) == 1 and 0.0 not in lo | hi and min(lo) <= min(hi):
+                    scalar = (min(lo), min(hi))
+            if scalar is not None or not self.config.clip_samples:
+                from l2o.kernels.sampling_warp import Sampler
+
+                scale = cov.sqrt()
+                if Sampler.fits(out, scale, mean, eps):
+                    if self._fused_sampler is None:
+                        self._fused_sampler = Sampler()
+                    return self._fused_sampler(out, scale, mean, eps, scalar)
         torch.mul(cov.sqrt()[:, None], eps, out=out)
         out.add_(mean[:, None])
         if self.config.clip_samples:

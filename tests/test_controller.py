@@ -290,3 +290,34 @@ def test_is_init_restarts_only_its_rows():
         assert torch.equal(flagged["action"][row], plain["action"][row])
         assert torch.equal(flagged["mpc", "best"][row], plain["mpc", "best"][row])
     assert not torch.equal(flagged["action"][1], plain["action"][1])
+
+
+@pytest.mark.parametrize("strided", [True, False])
+@pytest.mark.parametrize("fixed", [True, False])
+def test_one_pass_cpu_sampling_gives_torch_s_floats(fixed, strided):
+    """The candidates written in one pass (the CPU's Warp kernel, with and without the
+    clip, shared or per-environment strided perturbations, into the candidate buffer's
+    strided rows) equal ``clip(mean + sqrt(cov) eps)`` of plain torch bit for bit, NaN where it
+    has NaN (whose bit patterns differ between torch's own kernels)."""
+    g = torch.Generator().manual_seed(3)
+    b, n, h, a = 3, 9, 10, 1
+    mean = 3.0 * torch.randn(b, h, a, generator=g)
+    mean[1, 2, 0] = torch.nan
+    cov = torch.rand(b, h, a, generator=g) + 0.1
+    eps = torch.randn(*(() if fixed else (b,)), h, n, a, generator=g).transpose(-3, -2)
+    if not strided:
+        eps = eps.contiguous()
+    for clip in (True, False):
+        ctrl = controller(num_samples=n, horizon=h, clip_samples=clip)
+        low, high = ctrl._bounds(mean)
+        want = mean[:, None] + cov.sqrt()[:, None] * eps
+        if clip:
+            want = torch.maximum(torch.minimum(want, high), low)
+        out = torch.full((b, n + 2, h, a), 7.0)
+        ctrl._sample_into(out[:, :n], mean, cov, eps, (low, high))
+        assert ctrl._fused_sampler is not None  # the kernel ran
+        got = out[:, :n]
+        assert torch.equal(got.isnan(), want.isnan()) and want.isnan().any()
+        bits = torch.where(want.isnan(), 0, got.view(torch.int32))
+        assert torch.equal(bits, torch.where(want.isnan(), 0, want.view(torch.int32)))
+        assert torch.equal(out[:, n:], torch.full((b, 2, h, a), 7.0))
