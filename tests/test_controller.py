@@ -321,3 +321,7 @@ def test_one_pass_cpu_sampling_gives_torch_s_floats(fixed, strided):
         bits = torch.where(want.isnan(), 0, got.view(torch.int32))
         assert torch.equal(bits, torch.where(want.isnan(), 0, want.view(torch.int32)))
         assert torch.equal(out[:, n:], torch.full((b, 2, h, a), 7.0))
+        with torch.inference_mode():  # inference tensors have no version counter
+            again = torch.zeros_like(out)
+            ctrl._sample_into(again[:, :n], mean, cov, eps.clone(), (low, high))
+        assert torch.equal(torch.where(want.isnan(), 0, again[:, :n].view(torch.int32)), bits)

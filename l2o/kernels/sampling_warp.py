@@ -125,7 +125,9 @@ class Sampler:
         """Write the samples into ``out`` (B, N, H, A): ``scale`` = sqrt(cov) and ``mean``
         (B, H, A), ``eps`` (N, H, A) or (B, N, H, A), ``bounds`` (low, high) floats with
         low <= high, or None (no clip); tensors as :meth:`fits` takes them."""
-        if not eps.is_contiguous():
+        if not eps.is_contiguous() and eps.is_inference():  # no version counter to check
+            eps = eps.contiguous()
+        elif not eps.is_contiguous():
             kept = self._contiguous
             if kept is None or kept[0] is not eps or kept[1] != eps._version:
                 kept = self._contiguous = (eps, eps._version, eps.contiguous())
