@@ -40,13 +40,14 @@ def softmax_weights(
             scale = var.sqrt().clamp_min(1e-12)
         costs = torch.where(finite, (costs - low) / scale, costs)
     # softmax subtracts the row max of the logits (log-sum-exp) and maps -inf logits to 0.
-    logits = -costs / temperature
+    # c / -lambda is -c / lambda exactly (IEEE division is sign-symmetric), one pass fewer
+    logits = costs / -temperature
     # A finite cost whose logit overflows (huge costs, tiny temperature) would make a row
     # all -inf and its weights NaN; such a row uses the costs less its minimum finite cost
     # (the best sample's logit is then 0). Selected per row on the device, so other rows
     # keep their exact weights.
     low = torch.where(finite, costs, torch.inf).amin(-1, keepdim=True)
-    shifted = -(costs - low) / temperature
+    shifted = (costs - low) / -temperature
     # a finite cost's logit is never NaN (temperature > 0), so non-finite means infinite
     overflow = (finite & torch.isinf(logits)).any(-1, keepdim=True)
     return torch.softmax(torch.where(overflow, shifted, logits), dim=-1)
@@ -116,7 +117,8 @@ class MPPIUpdate(UpdateRule):
         rows = used.reshape(rows_n).nonzero().squeeze(1)
         if 4 * rows.numel() > rows_n:
             torch.mul(w, samples, out=buf)
-            flat.index_fill_(0, (~used).reshape(rows_n).nonzero().squeeze(1), 0.0)
+            if rows.numel() < rows_n:
+                flat.index_fill_(0, (~used).reshape(rows_n).nonzero().squeeze(1), 0.0)
         else:
             if self._work_rows is not None:
                 flat.index_fill_(0, self._work_rows, 0.0)
