@@ -191,7 +191,7 @@ def test_pretrained_reacher_reproduces_the_committed_flags_of_its_first_episodes
 #: The committed 150-episode evals of the shipped Franka Obstacles learner (N = 64, 32, 16).
 OBSTACLES = ROOT / "results" / "franka_obstacles"
 #: Its splits with a committed eval of the shipped files (test, three obstacles, mismatch).
-EVALS = ("l2o_pretrained",)
+EVALS = ("l2o_pretrained", "l2o_pretrained_generalization", "l2o_pretrained_mismatch")
 
 
 def test_the_obstacles_learner_is_the_presets_recipe():
