@@ -126,6 +126,9 @@ class ViewerBase:
         self.server = viser.ViserServer(host=check_host(host), port=port, verbose=False)
         self.server.gui.configure_theme(control_width="large")
         self.server.scene.set_up_direction("+z")
+        # No shadow maps: the default light's three shadow cascades redraw the scene three
+        # more times per frame, work a software-rendering browser takes from the machine.
+        self.server.scene.configure_default_lights(cast_shadow=False)
         self.server.scene.add_grid("/grid", width=4.0, height=4.0, cell_size=0.1)
         task = runners[0].task
         camera = self.server.initial_camera

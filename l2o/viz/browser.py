@@ -52,6 +52,37 @@ def screenshot(url: str, path, seconds: float = 10.0, size=(1280, 800), timeout=
         )
 
 
+def group_cpu(pgid: int) -> float:
+    """CPU seconds (user + system) of the live processes of process group ``pgid`` (Linux:
+    read from /proc; 0.0 elsewhere)."""
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    total = 0
+    try:
+        pids = [p for p in os.listdir("/proc") if p.isdigit()]
+    except OSError:
+        return 0.0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        # fields[0] is the state (field 3 of stat): the group is field 5, times 14-15.
+        if int(fields[2]) == pgid:
+            total += int(fields[11]) + int(fields[12])
+    return total / tick
+
+
+def unprivileged() -> list[str]:
+    """A command prefix that drops the right to raise priorities where this process runs
+    as root: Chromium raises its GPU and browser processes to niceness -8 where it may,
+    which a browser of an ordinary user cannot (and its software WebGL then outranks the
+    control loop)."""
+    if hasattr(os, "geteuid") and os.geteuid() == 0 and shutil.which("setpriv"):
+        return ["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice", "--"]
+    return []
+
+
 class OpenPage:
     """A headless Chromium showing ``url`` until :meth:`close` (a context manager).
 
@@ -64,10 +95,25 @@ class OpenPage:
         cmd = _command(url, size, f"--user-data-dir={self._profile.name}")
         if nice:
             cmd = ["nice", "-n", str(int(nice)), *cmd]
-        # Its own process group: closing ends the browser's helper processes with it.
+        cmd = [*unprivileged(), *cmd]
+        # Its own session, as a browser started from a desktop is: closing ends its helper
+        # processes with it, and its CPU is counted by process group. A session is its own
+        # scheduler autogroup (where the kernel groups by session), which shares the CPU
+        # with the others as a whole, so the niceness is the autogroup's too.
         self.proc = subprocess.Popen(
             cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
         )
+        if nice:
+            try:
+                with open(f"/proc/{self.proc.pid}/autogroup", "w") as f:
+                    f.write(str(int(nice)))
+            except OSError:
+                pass
+
+    def cpu_seconds(self) -> float:
+        """CPU seconds the browser's processes (its process group) have used so far (Linux; 0.0
+        elsewhere)."""
+        return group_cpu(self.proc.pid)
 
     def close(self) -> None:
         if self.proc.poll() is None:
@@ -138,7 +184,13 @@ class SocketPage:
         cmd = [sys.executable, "-m", "l2o.viz.browser", str(port)]
         if nice:
             cmd = ["nice", "-n", str(int(nice)), *cmd]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.proc = subprocess.Popen(
+            cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=os.setpgrp
+        )
+
+    def cpu_seconds(self) -> float:
+        """CPU seconds the reader has used so far (Linux; 0.0 elsewhere)."""
+        return group_cpu(self.proc.pid)
 
     def close(self) -> None:
         if self.proc.poll() is None:

@@ -42,6 +42,8 @@ class Window:
     threads_cpu: dict[str, float]
     """CPU seconds per second of each of this process's threads (by Python thread name;
     viser's server threads and torch's included)."""
+    client_cpu: float = 0.0
+    """CPU seconds per second of the page client's processes (0 without the page)."""
 
 
 def thread_cpu() -> dict[str, float]:
@@ -92,6 +94,7 @@ def measure(
     timeout: float = 120.0,
     page_nice: int = 0,
     client: str = "chromium",
+    page_settle: float | None = None,
 ) -> list[Window]:
     """Alternate ``windows`` windows of ``seconds`` each, starting without the page.
 
@@ -99,6 +102,10 @@ def measure(
         viewer: a started :class:`~l2o.viz.app.Viewer` (its loop unthrottled for the
             controller's own rate).
         settle: seconds waited after each switch before counting.
+        page_settle: seconds waited after the page connected and was drawn before
+            counting (default ``settle``): a browser loading the page (its scripts, its
+            shaders, compiled in software) takes a core for several seconds, which is
+            opening the page, not keeping it open.
         timeout: seconds the page may take to connect.
         page_nice: the client's niceness (a browser's software WebGL is a GPU's work
             elsewhere).
@@ -114,17 +121,28 @@ def measure(
             viewer.draw_enabled = with_page
             if page is not None:
                 wait_for_page(viewer, timeout)
-            time.sleep(settle)
+            time.sleep(settle if page is None or page_settle is None else page_settle)
+            b0 = page.cpu_seconds() if page is not None else 0.0
             t0, s0, f0, c0, p0 = _counters(viewer)
             time.sleep(seconds)
             t1, s1, f1, c1, p1 = _counters(viewer)
+            b1 = page.cpu_seconds() if page is not None else 0.0
         finally:
             if page is not None:
                 page.close()
         dt = t1 - t0
         threads = {k: round((v - p0.get(k, 0.0)) / dt, 4) for k, v in p1.items()}
         load = os.getloadavg()[0]
-        w = Window(with_page, dt, (s1 - s0) / dt, (f1 - f0) / dt, (c1 - c0) / dt, load, threads)
+        w = Window(
+            with_page,
+            dt,
+            (s1 - s0) / dt,
+            (f1 - f0) / dt,
+            (c1 - c0) / dt,
+            load,
+            threads,
+            round((b1 - b0) / dt, 4),
+        )
         logger.info("window %d: %s", i, asdict(w))
         out.append(w)
     viewer.draw_enabled = True
@@ -133,7 +151,7 @@ def measure(
 
 def summary(windows: list[Window]) -> dict[str, float]:
     """Means over the windows: loop rate without and with the page, their ratio, the draw
-    rate and the render thread's CPU share with the page."""
+    rate, the render thread's and the client's CPU shares with the page."""
 
     def mean(values):
         values = list(values)
@@ -147,4 +165,5 @@ def summary(windows: list[Window]) -> dict[str, float]:
         "ratio": with_ / without if without else float("nan"),
         "draw_hz": mean(w.draw_hz for w in windows if w.viewer),
         "draw_cpu": mean(w.draw_cpu for w in windows if w.viewer),
+        "client_cpu": mean(w.client_cpu for w in windows if w.viewer),
     }

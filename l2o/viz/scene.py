@@ -260,8 +260,9 @@ class FrankaView(TaskView):
         # two instanced meshes, so a pose costs two messages, not two per capsule.
         n = len(self.capsules)
         unit = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
-        cylinder = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=16)
-        sphere = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+        # Few faces (12-sided cylinders, 80-face spheres): the capsules are 2-12 cm across.
+        cylinder = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=12)
+        sphere = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
         scene = server.scene
         self.links = scene.add_batched_meshes_simple(
             f"{self.root}/robot/links",
@@ -272,6 +273,8 @@ class FrankaView(TaskView):
             batched_scales=np.stack([radius, radius, 2 * half], -1),
             batched_colors=ROBOT,
             lod="off",
+            cast_shadow=False,
+            receive_shadow=False,
         )
         self.joints = scene.add_batched_meshes_simple(
             f"{self.root}/robot/joints",
@@ -282,6 +285,8 @@ class FrankaView(TaskView):
             batched_scales=np.concatenate([radius, radius]),
             batched_colors=ROBOT,
             lod="off",
+            cast_shadow=False,
+            receive_shadow=False,
         )
         self.goal_node = scene.add_icosphere(
             f"{self.root}/goal", radius=0.025, color=GOAL, position=(0.0, 0.0, -10.0)
