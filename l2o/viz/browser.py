@@ -93,8 +93,6 @@ class OpenPage:
     def __init__(self, url: str, size=(1280, 800), nice: int = 0):
         self._profile = tempfile.TemporaryDirectory()
         cmd = _command(url, size, f"--user-data-dir={self._profile.name}")
-        if nice:
-            cmd = ["nice", "-n", str(int(nice)), *cmd]
         cmd = [*unprivileged(), *cmd]
         # Its own session, as a browser started from a desktop is: closing ends its helper
         # processes with it, and its CPU is counted by process group. A session is its own
@@ -104,11 +102,20 @@ class OpenPage:
             cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
         )
         if nice:
-            try:
-                with open(f"/proc/{self.proc.pid}/autogroup", "w") as f:
-                    f.write(str(int(nice)))
-            except OSError:
-                pass
+            self.renice(nice)
+
+    def renice(self, nice: int) -> None:
+        """Set the niceness of the browser's processes and of its autogroup (raising it
+        only, as any user may)."""
+        try:
+            with open(f"/proc/{self.proc.pid}/autogroup", "w") as f:
+                f.write(str(int(nice)))
+        except OSError:
+            pass
+        try:
+            os.setpriority(os.PRIO_PGRP, self.proc.pid, int(nice))
+        except (OSError, AttributeError):
+            pass
 
     def cpu_seconds(self) -> float:
         """CPU seconds the browser's processes (its process group) have used so far (Linux; 0.0
@@ -187,6 +194,13 @@ class SocketPage:
         self.proc = subprocess.Popen(
             cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=os.setpgrp
         )
+
+    def renice(self, nice: int) -> None:
+        """Set the reader's niceness (raising it only, as any user may)."""
+        try:
+            os.setpriority(os.PRIO_PGRP, self.proc.pid, int(nice))
+        except (OSError, AttributeError):
+            pass
 
     def cpu_seconds(self) -> float:
         """CPU seconds the reader has used so far (Linux; 0.0 elsewhere)."""

@@ -107,8 +107,8 @@ def measure(
             shaders, compiled in software) takes a core for several seconds, which is
             opening the page, not keeping it open.
         timeout: seconds the page may take to connect.
-        page_nice: the client's niceness (a browser's software WebGL is a GPU's work
-            elsewhere).
+        page_nice: the client's niceness once the page is drawn, over this process's (a browser's software
+            WebGL is a GPU's work elsewhere).
         client: "chromium" (headless Chromium drawing the page) or "socket" (a process
             reading the page's messages without drawing them).
     """
@@ -116,12 +116,18 @@ def measure(
     out = []
     for i in range(windows):
         with_page = i % 2 == 1
-        page = CLIENTS[client](url, nice=page_nice) if with_page else None
+        # The page loads at the default priority and is reniced once drawn: at niceness 19
+        # on a machine whose cores other jobs keep busy, a browser may not load the page
+        # within minutes, and loading is opening the page, not keeping it open.
+        page = CLIENTS[client](url) if with_page else None
         try:
             viewer.draw_enabled = with_page
             if page is not None:
                 wait_for_page(viewer, timeout)
             time.sleep(settle if page is None or page_settle is None else page_settle)
+            if page is not None and page_nice:
+                page.renice(min(19, os.nice(0) + page_nice))
+                time.sleep(settle)
             b0 = page.cpu_seconds() if page is not None else 0.0
             t0, s0, f0, c0, p0 = _counters(viewer)
             time.sleep(seconds)
