@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import warp as wp
 
+from l2o._warp import init_warp
 from l2o.kernels.franka_layout import (  # noqa: F401  (re-exported for callers)
     NUM_JOINTS,
     NUM_PARAMS,
@@ -50,8 +51,7 @@ from l2o.kernels.franka_layout import (  # noqa: F401  (re-exported for callers)
     W_VLIM,
 )
 
-wp.config.quiet = True
-wp.init()
+init_warp()  # one quiet initialisation, shared by every kernel module
 
 vec7 = wp.types.vector(length=7, dtype=wp.float32)
 

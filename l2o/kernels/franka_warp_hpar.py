@@ -36,6 +36,7 @@ from __future__ import annotations
 import torch
 import warp as wp
 
+from l2o._warp import init_warp
 from l2o.dynamics.franka import _wp_device, _wp_stream
 from l2o.kernels.franka_layout import (
     NUM_JOINTS,
@@ -54,8 +55,7 @@ from l2o.kernels.franka_layout import (
 )
 from l2o.kernels.franka_warp import dh_link_cs, hinge, rotate_cs
 
-wp.config.quiet = True
-wp.init()
+init_warp()  # one quiet initialisation, shared by every kernel module
 
 vec7 = wp.types.vector(length=7, dtype=wp.float32)
 

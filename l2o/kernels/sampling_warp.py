@@ -11,8 +11,9 @@ from __future__ import annotations
 import torch
 import warp as wp
 
-wp.config.quiet = True
-wp.init()
+from l2o._warp import init_warp
+
+init_warp()  # one quiet initialisation, shared by every kernel module
 
 
 # The row of one (b, n) in C++: Warp's scalar loop computes every element's address from
