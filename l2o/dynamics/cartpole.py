@@ -45,6 +45,11 @@ class CartpoleConfig:
     backend: Literal["warp", "torch"] = "warp"
     """Rollout engine for the swing-up cost: one fused Warp kernel, or the torch reference
     (a Python loop over the horizon). Other costs always use the torch path."""
+    cpu_lanes: bool = True
+    """On the CPU, run the Warp rollout with 8 samples per kernel thread in vector form
+    (:mod:`l2o.kernels.cartpole_lanes`; Warp runs a CPU launch's threads one after the
+    other in scalar code): the same costs and states bit for bit, one vector instruction
+    for 8 samples. False: one thread per sample, as on CUDA."""
 
     def __post_init__(self):
         # `not > 0` so that NaN fails too, when a config is built without l2o.config.build.

@@ -3,7 +3,9 @@
 One thread per (environment, sample) integrates the whole horizon with RK4 and
 accumulates the cost, so a control step is one kernel launch instead of thousands of
 small torch operations. Arrays are shared with torch without copies (``wp.from_torch``).
-The torch implementation in :mod:`l2o.dynamics.cartpole` is the reference it is tested
+On the CPU (``CartpoleConfig.cpu_lanes``) the launch runs
+:func:`l2o.kernels.cartpole_lanes.rollout_cost_lanes_kernel` instead: the same floats, 8
+samples per thread in vector form. The torch implementation in :mod:`l2o.dynamics.cartpole` is the reference it is tested
 against.
 """
 
@@ -142,9 +144,18 @@ def rollout_cost(
     else:
         weights = _params(cost_config, _COST, device)
     ctype = dict(return_ctype=True)  # light-weight launch arguments, no wp.array objects
+    kernel, dim = _rollout_cost_kernel, (b, n)
+    if device.type == "cpu" and dynamics_config.cpu_lanes:
+        from l2o.kernels import cartpole_lanes
+
+        # from one full group on, the last group's idle lanes cost less than the vector
+        # form saves; fewer samples than that run on the scalar kernel
+        if b * n >= cartpole_lanes.LANES:
+            kernel = cartpole_lanes.rollout_cost_lanes_kernel
+            dim = -(-(b * n) // cartpole_lanes.LANES)
     wp.launch(
-        _rollout_cost_kernel,
-        dim=(b, n),
+        kernel,
+        dim=dim,
         inputs=[
             wp.from_torch(start, dtype=wp.vec4, **ctype),
             wp.from_torch(forces, **ctype),

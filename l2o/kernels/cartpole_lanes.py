@@ -1,0 +1,208 @@
+"""The cart-pole rollout and swing-up cost over ``LANES`` samples per Warp thread, for the CPU.
+
+Warp's CPU backend runs a launch's threads one after the other in scalar code, so the
+fused kernel of :mod:`l2o.dynamics.cartpole_warp` costs one scalar RK4 step per sample
+and step. :func:`rollout_cost_lanes_kernel` is the same rollout and cost in the compiler's
+8-wide C++ vector types (``wp.func_native``), one vector instruction for 8 samples. Every
+operation is the scalar kernel's, in its order and rounding (no contraction into fused
+multiply-adds; clamp and abs with Warp's scalar semantics; sin and cos by the same scalar
+calls, lane by lane), so costs and states are bit for bit the scalar kernel's.
+
+Samples are grouped across environments: thread g rolls out the flattened samples
+``LANES g .. LANES g + LANES - 1`` of the (B, N) grid (past the last one: the last, again),
+so only the last group of the whole launch has idle lanes.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from l2o._warp import init_warp
+
+init_warp()  # one quiet initialisation, shared by every kernel module
+
+#: samples per thread of :func:`rollout_cost_lanes_kernel` (one AVX register of floats)
+LANES = 8
+
+# The cos of a state's angle serves its cost and the next step's first derivative alike:
+# it is computed once per state (the scalar kernel computes it twice, to the same bits).
+_SNIPPET = r"""
+#if !defined(__CUDA_ARCH__)
+{
+#pragma clang fp contract(off)
+    typedef float v8 __attribute__((ext_vector_type(8)));
+    typedef int v8i __attribute__((ext_vector_type(8)));
+    // Warp's max/min on floats: (a >= b) ? a : ((b == b) ? b : a), lane by lane
+    #define L2O_SEL(m, x, y) ((v8)((((v8i)(x)) & (m)) | (((v8i)(y)) & ~(m))))
+    #define L2O_MAX(x, y) L2O_SEL((x) >= (y), x, L2O_SEL((y) == (y), y, x))
+    #define L2O_MIN(x, y) L2O_SEL((x) <= (y), x, L2O_SEL((y) == (y), y, x))
+    #define L2O_ABS(x) ((v8)(((v8i)(x)) & 0x7fffffff))
+    const int samples = forces.shape[1];
+    const int horizon = forces.shape[2];
+    const int last = forces.shape[0] * samples - 1;
+    const int stride_t = forces.strides[2];
+    const char* row[8];
+    int bi[8], ni[8];
+    v8 s0, s1, s2, s3;
+    for (int k = 0; k < 8; ++k) {
+        const int flat = wp::min(8 * group + k, last);
+        bi[k] = flat / samples;
+        ni[k] = flat - bi[k] * samples;
+        row[k] = (const char*)wp::address(forces, bi[k], ni[k], 0);
+        const wp::vec4 st = *wp::address(start, bi[k]);
+        s0[k] = st[0];
+        s1[k] = st[1];
+        s2[k] = st[2];
+        s3[k] = st[3];
+    }
+    const float cart_mass = *wp::address(phys, 0);
+    const float pole_mass = *wp::address(phys, 1);
+    const float half_length = *wp::address(phys, 2);
+    const float gravity = *wp::address(phys, 3);
+    const float max_force = *wp::address(phys, 4);
+    const float cart_friction = *wp::address(phys, 5);
+    const float pole_friction = *wp::address(phys, 6);
+    const float total_mass = cart_mass + pole_mass;
+    const float pm_l = pole_mass * half_length;
+    const float four_thirds = 4.0f / 3.0f;
+    const float w_angle = *wp::address(weights, 0);
+    const float w_position = *wp::address(weights, 1);
+    const float w_velocity = *wp::address(weights, 2);
+    const float w_angular = *wp::address(weights, 3);
+    const float w_force = *wp::address(weights, 4);
+    const float w_terminal = *wp::address(weights, 5);
+    const float rail_limit = *wp::address(weights, 6);
+    const float rail_penalty = *wp::address(weights, 7);
+    const float h = dt / (float)substeps;
+    const float half_h = 0.5f * h;
+    const float sixth_h = h / 6.0f;
+    const v8 lo = -max_force;
+    const v8 hi = max_force;
+    const v8 one = 1.0f;
+    v8 sn, cs;
+    for (int k = 0; k < 8; ++k) { sn[k] = wp::sin(s2[k]); cs[k] = wp::cos(s2[k]); }
+    // _derivative's accelerations of (x_dot, theta_dot) at an angle with sin a, cos c
+    #define L2O_ACC(xd, td, a, c, xacc, tacc) { \
+        v8 e = cart_friction * (xd); e = u - e; \
+        v8 f = pm_l * (td); f = f * (td); f = f * (a); e = e + f; \
+        const v8 temp = e / total_mass; \
+        v8 pivot = pole_friction * (td); pivot = pivot / pm_l; \
+        v8 num = gravity * (a); f = (c) * temp; num = num - f; num = num - pivot; \
+        v8 den = pole_mass * (c); den = den * (c); den = den / total_mass; \
+        den = four_thirds - den; den = half_length * den; \
+        tacc = num / den; \
+        f = pm_l * tacc; f = f * (c); f = f / total_mass; \
+        xacc = temp - f; }
+    #define L2O_SINCOS(x, a, c) \
+        for (int k = 0; k < 8; ++k) { a[k] = wp::sin((x)[k]); c[k] = wp::cos((x)[k]); }
+    // _state_cost of the state (s0, s1, s2, s3) whose cos(angle) is c
+    #define L2O_COST(c, out) { \
+        v8 sc = one - (c); sc = w_angle * sc; \
+        v8 q = w_position * s0; q = q * s0; sc = sc + q; \
+        q = w_velocity * s1; q = q * s1; sc = sc + q; \
+        q = w_angular * s3; q = q * s3; sc = sc + q; \
+        const v8i rail = L2O_ABS(s0) > rail_limit; \
+        q = sc + rail_penalty; \
+        out = L2O_SEL(rail, q, sc); }
+    v8 total = 0.0f;
+    for (int t = 0; t < horizon; ++t) {
+        v8 u;
+        for (int k = 0; k < 8; ++k) u[k] = *(const float*)(row[k] + t * stride_t);
+        u = L2O_MIN(L2O_MAX(lo, u), hi);
+        for (int sub = 0; sub < substeps; ++sub) {
+            v8 xa1, ta1, xa2, ta2, xa3, ta3, xa4, ta4, a, c, m;
+            L2O_ACC(s1, s3, sn, cs, xa1, ta1);
+            // k2 at s + (h/2) k1 (the position's component is not read by _derivative)
+            m = half_h * xa1; const v8 y1 = s1 + m;
+            m = half_h * s3; const v8 y2 = s2 + m;
+            m = half_h * ta1; const v8 y3 = s3 + m;
+            L2O_SINCOS(y2, a, c);
+            L2O_ACC(y1, y3, a, c, xa2, ta2);
+            // k3 at s + (h/2) k2
+            m = half_h * xa2; const v8 z1 = s1 + m;
+            m = half_h * y3; const v8 z2 = s2 + m;
+            m = half_h * ta2; const v8 z3 = s3 + m;
+            L2O_SINCOS(z2, a, c);
+            L2O_ACC(z1, z3, a, c, xa3, ta3);
+            // k4 at s + h k3
+            m = h * xa3; const v8 w1 = s1 + m;
+            m = h * z3; const v8 w2 = s2 + m;
+            m = h * ta3; const v8 w3 = s3 + m;
+            L2O_SINCOS(w2, a, c);
+            L2O_ACC(w1, w3, a, c, xa4, ta4);
+            // s + (h/6) (k1 + 2 k2 + 2 k3 + k4), component by component
+            m = 2.0f * y1; v8 r = s1 + m; m = 2.0f * z1; r = r + m; r = r + w1;
+            r = sixth_h * r; const v8 n0 = s0 + r;
+            m = 2.0f * xa2; r = xa1 + m; m = 2.0f * xa3; r = r + m; r = r + xa4;
+            r = sixth_h * r; const v8 n1 = s1 + r;
+            m = 2.0f * y3; r = s3 + m; m = 2.0f * z3; r = r + m; r = r + w3;
+            r = sixth_h * r; const v8 n2 = s2 + r;
+            m = 2.0f * ta2; r = ta1 + m; m = 2.0f * ta3; r = r + m; r = r + ta4;
+            r = sixth_h * r; const v8 n3 = s3 + r;
+            s0 = n0; s1 = n1; s2 = n2; s3 = n3;
+            L2O_SINCOS(s2, sn, cs);
+        }
+        v8 g;
+        L2O_COST(cs, g);
+        total = total + g;
+        v8 e = w_force * u; e = e * u;
+        total = total + e;
+        if (write_states != 0) {
+            for (int k = 0; k < 8; ++k)
+                *wp::address(states, bi[k], ni[k], t) = wp::vec4(s0[k], s1[k], s2[k], s3[k]);
+        }
+    }
+    v8 g;
+    L2O_COST(cs, g);
+    g = w_terminal * g;
+    total = total + g;
+    for (int k = 0; k < 8; ++k) *wp::address(costs, bi[k], ni[k]) = total[k];
+    #undef L2O_SEL
+    #undef L2O_MAX
+    #undef L2O_MIN
+    #undef L2O_ABS
+    #undef L2O_ACC
+    #undef L2O_SINCOS
+    #undef L2O_COST
+}
+#endif
+"""
+
+
+@wp.func_native(_SNIPPET)
+def _rollout_cost_lanes(
+    start: wp.array(dtype=wp.vec4),
+    forces: wp.array3d(dtype=float),
+    phys: wp.array(dtype=float),
+    weights: wp.array(dtype=float),
+    dt: float,
+    substeps: int,
+    write_states: int,
+    costs: wp.array2d(dtype=float),
+    states: wp.array3d(dtype=wp.vec4),
+    group: int,
+): ...
+
+
+@wp.kernel
+def rollout_cost_lanes_kernel(
+    start: wp.array(dtype=wp.vec4),
+    forces: wp.array3d(dtype=float),
+    phys: wp.array(dtype=float),
+    weights: wp.array(dtype=float),
+    dt: float,
+    substeps: int,
+    write_states: int,
+    costs: wp.array2d(dtype=float),
+    states: wp.array3d(dtype=wp.vec4),
+):
+    """The scalar rollout kernel's costs and states with LANES samples per thread, CPU
+    only: thread g rolls out the flattened (B, N) samples LANES g .. LANES g + LANES - 1
+    (past the last one: the last, again), every operation the scalar kernel's in the same
+    order, so costs and states are bit for bit the same. Launch ``ceil(B N / LANES)``
+    threads; the arguments as for the scalar kernel (``start`` (B,), ``forces``
+    (B, N, H), ``costs`` (B, N), ``states`` (B, N, H) when ``write_states``)."""
+    group = wp.tid()
+    _rollout_cost_lanes(
+        start, forces, phys, weights, dt, substeps, write_states, costs, states, group
+    )
