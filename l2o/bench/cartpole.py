@@ -11,6 +11,8 @@ Per cell: median wall time and median process CPU time per control step (all B
 environments together) over ``--reps`` steps after ``--warmup`` steps, the same number of
 timed steps for every column. On a shared machine the CPU time is what a step costs when
 it is not descheduled; the ratios compare columns measured in the same process.
+``--table RESULTS`` prints the Markdown table of such a run's ``--out`` file (the docs'
+tables are its output, checked by ``tests/test_cartpole_bench_docs.py``).
 """
 
 from __future__ import annotations
@@ -38,6 +40,9 @@ def add_arguments(p) -> None:
     p.add_argument("--peer-compile", action="store_true",
                    help="also time pytorch_mppi with its model and cost torch.compile()d")  # fmt: skip
     p.add_argument("--out", help="write the results as JSON here")
+    p.add_argument("--table", metavar="RESULTS",
+                   help="print the Markdown table of a results file written by --out, "
+                        "and time nothing")  # fmt: skip
 
 
 def median_step(step, reps: int, warmup: int, device: str = "cpu") -> tuple[float, float]:
@@ -114,6 +119,10 @@ def make_peer(n: int, b: int, horizon: int, compile_: bool = False, device: str 
 
     model = dynamics.step
     if compile_:
+        # every cell compiles afresh: the compiled functions' code objects are shared
+        # across cells, and past torch's recompile limit (8 input shapes) they would run
+        # eagerly
+        torch._dynamo.reset()
         # what MPPI_Batched.compile() does, with the step index kept out of the compiled
         # functions (an int argument would recompile them for every step)
         model, run_cost, terminal_cost = (
@@ -160,9 +169,57 @@ def _ms(t) -> float | None:
     return None if t is None else 1e3 * t
 
 
+def _fmt(ms: float) -> str:
+    return f"{ms:.3f}" if ms < 1 else f"{ms:.2f}" if ms < 100 else f"{ms:.1f}"
+
+
+def _ratio(peer_ms: float, l2o_ms: float) -> str:
+    """The peer's time over l2o's, in bold where l2o is the slower."""
+    r = peer_ms / l2o_ms
+    return f"**{r:.2f}x**" if r < 1 else f"{r:.2f}x"
+
+
+def markdown_table(result: dict) -> str:
+    """The Markdown table of a results record (:func:`run`'s ``--out`` JSON): per (B, N)
+    the wall and CPU ms of l2o (Warp) and of each peer column timed, and the peer's CPU
+    time over l2o's."""
+    rows = result["rows"]
+    peers = [(k, name) for k, name in (("pytorch_mppi", "MPPI_Batched"),
+             ("pytorch_mppi_compiled", "compiled")) if any(r[f"{k}_ms"] is not None
+             for r in rows)]  # fmt: skip
+    head = ["B", "N", "l2o wall ms", "l2o CPU ms"]
+    for _, name in peers:
+        head += [f"{name} wall ms", f"{name} CPU ms"]
+    head += [f"{name} / l2o (CPU)" for _, name in peers]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [str(r["B"]), str(r["N"]), _fmt(r["l2o_warp_ms"]), _fmt(r["l2o_warp_cpu_ms"])]
+        for k, _ in peers:
+            cells += [_fmt(r[f"{k}_ms"]), _fmt(r[f"{k}_cpu_ms"])]
+        cells += [_ratio(r[f"{k}_cpu_ms"], r["l2o_warp_cpu_ms"]) for k, _ in peers]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def run(args) -> int:
     import torch
 
+    if args.table:
+        import json
+
+        from l2o.config import ConfigError
+
+        try:
+            with open(args.table) as fh:
+                result = json.load(fh)
+        except (OSError, ValueError) as exc:
+            raise ConfigError(
+                f"--table: cannot read {args.table} as a results file ({exc})"
+            ) from None
+        if result.get("benchmark") != "cartpole":
+            raise ConfigError(f"--table: {args.table} holds no cartpole benchmark results")
+        print(markdown_table(result), end="")
+        return 0
     from l2o.eval.samples import parse_samples
 
     samples, batches = parse_samples(args.samples), parse_samples(args.batch, "--batch")

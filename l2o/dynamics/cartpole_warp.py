@@ -144,7 +144,7 @@ def rollout_cost(
     else:
         weights = _params(cost_config, _COST, device)
     ctype = dict(return_ctype=True)  # light-weight launch arguments, no wp.array objects
-    kernel, dim = _rollout_cost_kernel, (b, n)
+    kernel, dim, lanes_args = _rollout_cost_kernel, (b, n), []
     if device.type == "cpu" and dynamics_config.cpu_lanes:
         from l2o.kernels import cartpole_lanes
 
@@ -153,6 +153,7 @@ def rollout_cost(
         if b * n >= cartpole_lanes.LANES:
             kernel = cartpole_lanes.rollout_cost_lanes_kernel
             dim = -(-(b * n) // cartpole_lanes.LANES)
+            lanes_args = [int(cartpole_lanes.vector_trig_matches())]
     wp.launch(
         kernel,
         dim=dim,
@@ -164,6 +165,7 @@ def rollout_cost(
             float(dynamics_config.dt),
             int(dynamics_config.substeps),
             int(return_states),
+            *lanes_args,
         ],
         outputs=[wp.from_torch(costs, **ctype), wp.from_torch(states, dtype=wp.vec4, **ctype)],
         device=wp.device_from_torch(device),

@@ -15,6 +15,8 @@ so only the last group of the whole launch has idle lanes.
 
 from __future__ import annotations
 
+import functools
+
 import warp as wp
 
 from l2o._warp import init_warp
@@ -24,19 +26,77 @@ init_warp()  # one quiet initialisation, shared by every kernel module
 #: samples per thread of :func:`rollout_cost_lanes_kernel` (one AVX register of floats)
 LANES = 8
 
-# The cos of a state's angle serves its cost and the next step's first derivative alike:
-# it is computed once per state (the scalar kernel computes it twice, to the same bits).
-_SNIPPET = r"""
-#if !defined(__CUDA_ARCH__)
-{
+# Shared by the kernels' C++ bodies: 8-wide vector types and Warp's scalar semantics.
+_PRELUDE = r"""
 #pragma clang fp contract(off)
     typedef float v8 __attribute__((ext_vector_type(8)));
     typedef int v8i __attribute__((ext_vector_type(8)));
-    // Warp's max/min on floats: (a >= b) ? a : ((b == b) ? b : a), lane by lane
+    typedef double v8d __attribute__((ext_vector_type(8)));
+    // lanes of x where the mask m is set, of y elsewhere
     #define L2O_SEL(m, x, y) ((v8)((((v8i)(x)) & (m)) | (((v8i)(y)) & ~(m))))
+    // Warp's max/min on floats: (a >= b) ? a : ((b == b) ? b : a), lane by lane
     #define L2O_MAX(x, y) L2O_SEL((x) >= (y), x, L2O_SEL((y) == (y), y, x))
     #define L2O_MIN(x, y) L2O_SEL((x) <= (y), x, L2O_SEL((y) == (y), y, x))
     #define L2O_ABS(x) ((v8)(((v8i)(x)) & 0x7fffffff))
+    #define L2O_FMA(a, b, c) __builtin_elementwise_fma(a, b, c)
+"""
+_UNDEF = "".join(f"    #undef L2O_{m}\n" for m in "SEL MAX MIN ABS FMA ACC SINCOS COST".split())
+
+# sin and cos of 8 floats, each lane the bits of wp::sin and wp::cos, which call the C
+# library's sinf and cosf: with ``vector_trig``, glibc's algorithm (2.28 on; the build for
+# x86-64 CPUs with FMA and AVX2, which glibc selects on them) in vector form, the same
+# double-precision operations and fused multiply-adds: a reduction by a multiple of pi/2
+# for |y| < 120 (none for |y| < pi/4), one polynomial for sin, one for cos, rounded to
+# float. Lanes outside that range (|y| >= 120, inf, NaN) call sinf and cosf. Without
+# ``vector_trig`` (a C library this does not match: :func:`vector_trig_matches`), every
+# lane calls them.
+_SINCOS = r"""
+    auto l2o_sincos = [&](const v8 y, v8& sin_out, v8& cos_out) {
+        if (!vector_trig) {
+            for (int k = 0; k < 8; ++k) { sin_out[k] = wp::sin(y[k]); cos_out[k] = wp::cos(y[k]); }
+            return;
+        }
+        const v8i top = (((v8i)y) >> 20) & 0x7ff;
+        const v8i big = top > 0x42e;
+        const v8i small = top < 0x3f4;
+        const v8i tiny = top < 0x398;
+        const v8d yd = __builtin_convertvector(L2O_SEL(big, (v8)0.0f, y), v8d);
+        const v8d q = yd * 0x1.45f306dc9c883p+23;
+        v8i n = __builtin_convertvector(q, v8i);
+        n = ((n + 0x800000) >> 24) & ~small;
+        const v8d r = L2O_FMA(-__builtin_convertvector(n, v8d), (v8d)0x1.921fb54442d18p+0, yd);
+        const v8d x2 = r * r;
+        const v8d xs = r * __builtin_convertvector(1 - ((n + 1) & 2), v8d);
+        const v8d x3 = x2 * xs;
+        const v8d s1p = L2O_FMA(x2, (v8d)-0x1.994eb3774cf24p-13, (v8d)0x1.1107605230bc4p-7);
+        const v8d x7 = x2 * x3;
+        const v8d ss = L2O_FMA(x3, (v8d)-0x1.555545995a603p-3, xs);
+        const v8d sv = L2O_FMA(x7, s1p, ss);
+        const v8d x4 = x2 * x2;
+        const v8d c1p = L2O_FMA(x2, (v8d)-0x1.ffffffd0c621cp-2, (v8d)0x1p0);
+        const v8d c2p = L2O_FMA(x2, (v8d)0x1.99343027bf8c3p-16, (v8d)-0x1.6c087e89a359dp-10);
+        const v8d x6 = x2 * x4;
+        const v8d cc = L2O_FMA(x4, (v8d)0x1.55553e1068f19p-5, c1p);
+        // glibc's second table (n & 2) negates the cos coefficients: the same value, negated
+        const v8d cv = L2O_FMA(c2p, x6, cc) * __builtin_convertvector(1 - (n & 2), v8d);
+        const v8 sf = __builtin_convertvector(sv, v8);
+        const v8 cf = __builtin_convertvector(cv, v8);
+        const v8i odd = (n & 1) != 0;
+        v8 so = L2O_SEL(tiny, y, L2O_SEL(odd, cf, sf));
+        v8 co = L2O_SEL(tiny, (v8)1.0f, L2O_SEL(odd, sf, cf));
+        if (__builtin_reduce_or(big)) {
+            for (int k = 0; k < 8; ++k) {
+                if (big[k]) { so[k] = wp::sin(y[k]); co[k] = wp::cos(y[k]); }
+            }
+        }
+        sin_out = so;
+        cos_out = co;
+    };
+"""
+
+# The cos of a state's angle serves its cost and the next step's first derivative alike:
+# it is computed once per state (the scalar kernel computes it twice, to the same bits).
+_BODY = r"""
     const int samples = forces.shape[1];
     const int horizon = forces.shape[2];
     const int last = forces.shape[0] * samples - 1;
@@ -80,7 +140,7 @@ _SNIPPET = r"""
     const v8 hi = max_force;
     const v8 one = 1.0f;
     v8 sn, cs;
-    for (int k = 0; k < 8; ++k) { sn[k] = wp::sin(s2[k]); cs[k] = wp::cos(s2[k]); }
+    l2o_sincos(s2, sn, cs);
     // _derivative's accelerations of (x_dot, theta_dot) at an angle with sin a, cos c
     #define L2O_ACC(xd, td, a, c, xacc, tacc) { \
         v8 e = cart_friction * (xd); e = u - e; \
@@ -93,8 +153,7 @@ _SNIPPET = r"""
         tacc = num / den; \
         f = pm_l * tacc; f = f * (c); f = f / total_mass; \
         xacc = temp - f; }
-    #define L2O_SINCOS(x, a, c) \
-        for (int k = 0; k < 8; ++k) { a[k] = wp::sin((x)[k]); c[k] = wp::cos((x)[k]); }
+    #define L2O_SINCOS(x, a, c) l2o_sincos(x, a, c)
     // _state_cost of the state (s0, s1, s2, s3) whose cos(angle) is c
     #define L2O_COST(c, out) { \
         v8 sc = one - (c); sc = w_angle * sc; \
@@ -157,16 +216,9 @@ _SNIPPET = r"""
     g = w_terminal * g;
     total = total + g;
     for (int k = 0; k < 8; ++k) *wp::address(costs, bi[k], ni[k]) = total[k];
-    #undef L2O_SEL
-    #undef L2O_MAX
-    #undef L2O_MIN
-    #undef L2O_ABS
-    #undef L2O_ACC
-    #undef L2O_SINCOS
-    #undef L2O_COST
-}
-#endif
 """
+
+_SNIPPET = "#if !defined(__CUDA_ARCH__)\n{\n" + _PRELUDE + _SINCOS + _BODY + _UNDEF + "}\n#endif\n"
 
 
 @wp.func_native(_SNIPPET)
@@ -178,6 +230,7 @@ def _rollout_cost_lanes(
     dt: float,
     substeps: int,
     write_states: int,
+    vector_trig: int,
     costs: wp.array2d(dtype=float),
     states: wp.array3d(dtype=wp.vec4),
     group: int,
@@ -193,6 +246,7 @@ def rollout_cost_lanes_kernel(
     dt: float,
     substeps: int,
     write_states: int,
+    vector_trig: int,
     costs: wp.array2d(dtype=float),
     states: wp.array3d(dtype=wp.vec4),
 ):
@@ -204,5 +258,113 @@ def rollout_cost_lanes_kernel(
     (B, N, H), ``costs`` (B, N), ``states`` (B, N, H) when ``write_states``)."""
     group = wp.tid()
     _rollout_cost_lanes(
-        start, forces, phys, weights, dt, substeps, write_states, costs, states, group
+        start,
+        forces,
+        phys,
+        weights,
+        dt,
+        substeps,
+        write_states,
+        vector_trig,
+        costs,
+        states,
+        group,
+    )
+
+
+#: float32 arguments (bit patterns; with their negatives) where glibc's sinf or cosf of its
+#: build without fused multiply-adds differs from the FMA build's (found by comparing the
+#: two over every float with |y| < 120): :func:`vector_trig_matches` checks these
+FMA_SENSITIVE = (
+    0x418A3ADE, 0x41BC76D9, 0x4202EB4B, 0x4255B0A9, 0x42687A55, 0x4280CE28, 0x42870E40,
+    0x42A35D44, 0x42A97360, 0x42C55FAA, 0x42CF5854, 0x42D8D23E, 0x42E87A55,
+)  # fmt: skip
+
+
+@wp.func_native(
+    "#if !defined(__CUDA_ARCH__)\n{\n" + _PRELUDE + "    const int vector_trig = 1;\n" + _SINCOS
+    + r"""
+    v8 y, s, c;
+    for (int k = 0; k < 8; ++k) y[k] = *wp::address(args, 8 * group + k);
+    l2o_sincos(y, s, c);
+    for (int k = 0; k < 8; ++k) {
+        *wp::address(sin_out, 8 * group + k) = s[k];
+        *wp::address(cos_out, 8 * group + k) = c[k];
+    }
+""" + _UNDEF + "}\n#endif\n"
+)  # fmt: skip
+def _sincos_lanes(
+    args: wp.array(dtype=float),
+    sin_out: wp.array(dtype=float),
+    cos_out: wp.array(dtype=float),
+    group: int,
+): ...
+
+
+@wp.kernel
+def _sincos_lanes_kernel(
+    args: wp.array(dtype=float), sin_out: wp.array(dtype=float), cos_out: wp.array(dtype=float)
+):
+    _sincos_lanes(args, sin_out, cos_out, wp.tid())
+
+
+@wp.kernel
+def _sincos_kernel(
+    args: wp.array(dtype=float), sin_out: wp.array(dtype=float), cos_out: wp.array(dtype=float)
+):
+    i = wp.tid()
+    sin_out[i] = wp.sin(args[i])
+    cos_out[i] = wp.cos(args[i])
+
+
+def check_arguments():
+    """The (M,) float32 arguments, M a multiple of LANES, that :func:`vector_trig_matches`
+    compares: :data:`FMA_SENSITIVE` and their negatives, then a spread over every branch
+    (tiny, |y| < pi/4, the reduction, |y| >= 120, infinities, NaN)."""
+    import torch
+
+    bits = torch.tensor(FMA_SENSITIVE, dtype=torch.int32)
+    sensitive = bits.view(torch.float32)
+    spread = torch.cat(
+        [
+            torch.logspace(-45, 2.2, 4000, base=10.0, dtype=torch.float64).float(),
+            torch.linspace(0.0, 125.0, 8000),
+            torch.tensor([0.0, 7.0e-46, 2.0**-12, 0.78539816, 120.0, 1.0e30]),
+            torch.tensor([float("inf"), float("nan")]),
+        ]
+    )
+    values = torch.cat([sensitive, -sensitive, spread, -spread])
+    pad = -len(values) % LANES
+    return torch.cat([values, values[:pad]]).contiguous()
+
+
+def vector_trig_matches() -> bool:
+    """Whether the lanes' vector sin and cos give the C library's sinf and cosf bits (those
+    of Warp's scalar wp.sin and wp.cos) on :func:`check_arguments`: True for glibc 2.28 or
+    later on an x86-64 CPU with FMA (checked there over every float with |y| < 120), False
+    where the library computes otherwise; the lanes kernel then calls sinf and cosf per
+    lane. Run once per process, on first use."""
+    return _vector_trig_matches()
+
+
+@functools.cache
+def _vector_trig_matches() -> bool:
+    import torch
+
+    args = check_arguments()
+    got = [torch.empty_like(args) for _ in range(2)]
+    want = [torch.empty_like(args) for _ in range(2)]
+    for kernel, dim, out in (
+        (_sincos_lanes_kernel, len(args) // LANES, got),
+        (_sincos_kernel, len(args), want),
+    ):
+        wp.launch(
+            kernel,
+            dim=dim,
+            inputs=[wp.from_torch(args)] + [wp.from_torch(t) for t in out],
+            device="cpu",
+        )
+    return all(
+        torch.equal(g.view(torch.int32), w.view(torch.int32))
+        for g, w in zip(got, want, strict=True)
     )
