@@ -49,9 +49,9 @@ def _tables() -> list[tuple[str | None, list[str]]]:
 def test_every_cartpole_table_is_marked_and_reads_a_committed_file():
     found = _tables()
     assert [c for c, _ in found if c is None] == []
-    files = [shlex.split(c)[-1] for c, _ in found]
-    assert sorted(files) == ["results/bench/cartpole_cpu.json",
-                             "results/bench/cartpole_cpu_compiled.json"]  # fmt: skip
+    files = sorted(shlex.split(c)[-1] for c, _ in found)
+    committed = sorted(str(p.relative_to(ROOT)) for p in ROOT.glob("results/bench/cartpole*.json"))
+    assert files == committed and "results/bench/cartpole_cpu.json" in files
     for f in files:
         assert json.loads((ROOT / f).read_text())["benchmark"] == "cartpole"
 
@@ -75,6 +75,17 @@ def test_table_of_a_record_by_hand():
         "|---|---|---|---|---|---|---|",
         "| 2 | 8 | 0.500 | 0.250 | 20.00 | 10.00 | 40.00x |",
         "| 2 | 1024 | 150.0 | 120.0 | 20.00 | 10.00 | **0.08x** |",
+    ]
+
+
+def test_table_with_the_scalar_kernel_column():
+    row = {"B": 1, "N": 64, "l2o_warp_ms": 0.8, "l2o_warp_cpu_ms": 0.8, "l2o_warp_scalar_ms": 2.0,
+           "l2o_warp_scalar_cpu_ms": 2.0, "pytorch_mppi_ms": None, "pytorch_mppi_cpu_ms": None,
+           "pytorch_mppi_compiled_ms": None, "pytorch_mppi_compiled_cpu_ms": None}  # fmt: skip
+    assert markdown_table({"rows": [row]}).splitlines()[::2] == [
+        "| B | N | l2o wall ms | l2o CPU ms | l2o scalar wall ms | l2o scalar CPU ms "
+        "| l2o scalar / l2o (CPU) |",
+        "| 1 | 64 | 0.800 | 0.800 | 2.00 | 2.00 | 2.50x |",
     ]
 
 

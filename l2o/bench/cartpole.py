@@ -39,6 +39,9 @@ def add_arguments(p) -> None:
     p.add_argument("--no-torch", action="store_true", help="skip l2o's torch backend")
     p.add_argument("--peer-compile", action="store_true",
                    help="also time pytorch_mppi with its model and cost torch.compile()d")  # fmt: skip
+    p.add_argument("--scalar", action="store_true",
+                   help="also time l2o's Warp model with cpu_lanes off (one kernel thread "
+                        "per sample)")  # fmt: skip
     p.add_argument("--out", help="write the results as JSON here")
     p.add_argument("--table", metavar="RESULTS",
                    help="print the Markdown table of a results file written by --out, "
@@ -72,7 +75,9 @@ def _states(b: int) -> torch.Tensor:
     return torch.randn(b, 4, generator=torch.Generator().manual_seed(0)) * 0.5
 
 
-def time_l2o(n: int, b: int, horizon: int, backend: str, reps: int, warmup: int, device="cpu"):
+def time_l2o(
+    n: int, b: int, horizon: int, backend: str, reps: int, warmup: int, device="cpu", lanes=True
+):
     import torch
 
     from l2o.api import build_controller, experiment_config
@@ -83,6 +88,7 @@ def time_l2o(n: int, b: int, horizon: int, backend: str, reps: int, warmup: int,
             f"controller.num_samples={n}",
             f"controller.horizon={horizon}",
             f"task.dynamics.backend={backend}",
+            f"task.dynamics.cpu_lanes={str(lanes).lower()}",
             f"device={device}",
         ],
     )
@@ -174,19 +180,21 @@ def _fmt(ms: float) -> str:
 
 
 def _ratio(peer_ms: float, l2o_ms: float) -> str:
-    """The peer's time over l2o's, in bold where l2o is the slower."""
+    """Another column's time over l2o's, in bold where l2o is the slower."""
     r = peer_ms / l2o_ms
     return f"**{r:.2f}x**" if r < 1 else f"{r:.2f}x"
 
 
 def markdown_table(result: dict) -> str:
     """The Markdown table of a results record (:func:`run`'s ``--out`` JSON): per (B, N)
-    the wall and CPU ms of l2o (Warp) and of each peer column timed, and the peer's CPU
-    time over l2o's."""
+    the wall and CPU ms of l2o (Warp) and of each other column timed (l2o with the scalar
+    kernel, the peers), and its CPU time over l2o's."""
     rows = result["rows"]
     peers = [(k, name) for k, name in (("pytorch_mppi", "MPPI_Batched"),
              ("pytorch_mppi_compiled", "compiled")) if any(r[f"{k}_ms"] is not None
              for r in rows)]  # fmt: skip
+    scalar = any(r.get("l2o_warp_scalar_ms") is not None for r in rows)
+    peers = [("l2o_warp_scalar", "l2o scalar")] * scalar + peers
     head = ["B", "N", "l2o wall ms", "l2o CPU ms"]
     for _, name in peers:
         head += [f"{name} wall ms", f"{name} CPU ms"]
@@ -225,7 +233,7 @@ def run(args) -> int:
     samples, batches = parse_samples(args.samples), parse_samples(args.batch, "--batch")
     dev = str(args.device)
     rows = []
-    cols = ["l2o warp", "l2o torch", "pytorch_mppi", "compiled"]
+    cols = ["l2o warp", "l2o scalar", "l2o torch", "pytorch_mppi", "compiled"]
     print(
         f"{'B':>4} {'N':>5} "
         + " ".join(f"{c + ' ms':>14} {'(cpu)':>8}" for c in cols)
@@ -235,6 +243,11 @@ def run(args) -> int:
         for n in samples:
             timed = {
                 "l2o_warp": time_l2o(n, b, args.horizon, "warp", args.reps, args.warmup, dev),
+                "l2o_warp_scalar": time_l2o(
+                    n, b, args.horizon, "warp", args.reps, args.warmup, dev, lanes=False
+                )
+                if args.scalar
+                else None,
                 "l2o_torch": None
                 if args.no_torch
                 else time_l2o(n, b, args.horizon, "torch", args.reps, args.warmup, dev),
