@@ -5,8 +5,10 @@ fused kernel of :mod:`l2o.dynamics.cartpole_warp` costs one scalar RK4 step per 
 and step. :func:`rollout_cost_lanes_kernel` is the same rollout and cost in the compiler's
 8-wide C++ vector types (``wp.func_native``), one vector instruction for 8 samples. Every
 operation is the scalar kernel's, in its order and rounding (no contraction into fused
-multiply-adds; clamp and abs with Warp's scalar semantics; sin and cos by the same scalar
-calls, lane by lane), so costs and states are bit for bit the scalar kernel's.
+multiply-adds; clamp and abs with Warp's scalar semantics), and sin and cos, which the
+scalar kernel takes from the C library (``sinf``, ``cosf``), are that library's algorithm
+in vector form where it is glibc's (:func:`vector_trig_matches`), its calls lane by lane
+elsewhere: costs and states are bit for bit the scalar kernel's.
 
 Samples are grouped across environments: thread g rolls out the flattened samples
 ``LANES g .. LANES g + LANES - 1`` of the (B, N) grid (past the last one: the last, again),
@@ -43,9 +45,9 @@ _PRELUDE = r"""
 _UNDEF = "".join(f"    #undef L2O_{m}\n" for m in "SEL MAX MIN ABS FMA ACC SINCOS COST".split())
 
 # sin and cos of 8 floats, each lane the bits of wp::sin and wp::cos, which call the C
-# library's sinf and cosf: with ``vector_trig``, glibc's algorithm (2.28 on; the build for
-# x86-64 CPUs with FMA and AVX2, which glibc selects on them) in vector form, the same
-# double-precision operations and fused multiply-adds: a reduction by a multiple of pi/2
+# library's sinf and cosf: with ``vector_trig``, glibc's algorithm (as in glibc 2.36; its
+# build for x86-64 CPUs with FMA and AVX2, which glibc selects on them) in vector form, the
+# same double-precision operations and fused multiply-adds: a reduction by a multiple of pi/2
 # for |y| < 120 (none for |y| < pi/4), one polynomial for sin, one for cos, rounded to
 # float. Lanes outside that range (|y| >= 120, inf, NaN) call sinf and cosf. Without
 # ``vector_trig`` (a C library this does not match: :func:`vector_trig_matches`), every
@@ -272,12 +274,13 @@ def rollout_cost_lanes_kernel(
     )
 
 
-#: float32 arguments (bit patterns; with their negatives) where glibc's sinf or cosf of its
-#: build without fused multiply-adds differs from the FMA build's (found by comparing the
-#: two over every float with |y| < 120): :func:`vector_trig_matches` checks these
+#: float32 arguments (bit patterns; :func:`check_arguments` adds their negatives) where
+#: glibc's sinf or cosf algorithm evaluated without fused multiply-adds (its build for CPUs
+#: without FMA) gives other bits than with them: all 17 such arguments with 0 < y < 120
 FMA_SENSITIVE = (
-    0x418A3ADE, 0x41BC76D9, 0x4202EB4B, 0x4255B0A9, 0x42687A55, 0x4280CE28, 0x42870E40,
-    0x42A35D44, 0x42A97360, 0x42C55FAA, 0x42CF5854, 0x42D8D23E, 0x42E87A55,
+    0x418A3ADB, 0x418A3ADC, 0x418A3ADD, 0x418A3ADE, 0x41BC76D9, 0x4202EB4B, 0x4255B0A9,
+    0x42687A55, 0x4280CE28, 0x42870E40, 0x42A35C07, 0x42A35D44, 0x42A97360, 0x42C55FAA,
+    0x42CF5854, 0x42D8D23E, 0x42E87A55,
 )  # fmt: skip
 
 
@@ -340,10 +343,11 @@ def check_arguments():
 
 def vector_trig_matches() -> bool:
     """Whether the lanes' vector sin and cos give the C library's sinf and cosf bits (those
-    of Warp's scalar wp.sin and wp.cos) on :func:`check_arguments`: True for glibc 2.28 or
-    later on an x86-64 CPU with FMA (checked there over every float with |y| < 120), False
-    where the library computes otherwise; the lanes kernel then calls sinf and cosf per
-    lane. Run once per process, on first use."""
+    of Warp's scalar wp.sin and wp.cos) on :func:`check_arguments`: True with glibc's
+    FMA build (x86-64 CPUs with FMA and AVX2; glibc 2.36 on this project's machine, where
+    they are equal over every float with |y| < 120), False where the library computes
+    otherwise, and the lanes kernel then calls sinf and cosf lane by lane. Run once per
+    process, on first use."""
     return _vector_trig_matches()
 
 
