@@ -85,6 +85,33 @@ def test_safetensors_holds_the_same_tensors_and_metadata(tmp_path):
     assert torch.equal(actions[0], actions[1])
 
 
+def test_half_precision_export_rounds_the_layers_only(tmp_path):
+    run = _torch_run(tmp_path / "run")
+    pretrained.export_run(run, tmp_path / "f32")
+    pretrained.export_run(run, tmp_path / "f16", layers="float16")
+    source = ckpt.read(run / "M4" / "final.pt")["model"]
+    shipped = ckpt.load(tmp_path / "f16" / "M4.safetensors", "update")
+    assert shipped["stored_layers"] == "float16"
+    layers = [k for k in source if k.startswith(pretrained.LAYER_PREFIX)]
+    assert layers and len(layers) < len(source)  # the statistics are not layers
+    for name, tensor in source.items():
+        if name in layers:  # rounded once to float16, nothing else
+            assert shipped["model"][name].dtype == torch.float16
+            assert torch.equal(shipped["model"][name], tensor.half()), name
+        else:
+            assert torch.equal(shipped["model"][name], tensor), name
+    # The rule loads it as a float32 network holding the rounded weights.
+    from l2o.updates.learned import net_from_checkpoint
+
+    net = net_from_checkpoint(shipped)
+    for name, tensor in net.state_dict().items():
+        assert tensor.dtype == torch.float32
+        expected = source[name].half().float() if name in layers else source[name]
+        assert torch.equal(tensor, expected), name
+    with pytest.raises(ConfigError, match="layers: 'int8' is not valid"):
+        pretrained.export_run(run, tmp_path / "x", layers="int8")
+
+
 def test_foreign_safetensors_and_unshipped_presets_are_refused(tmp_path, capsys):
     from safetensors.torch import save_file
 

@@ -20,6 +20,7 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
+import torch
 import yaml
 
 from l2o.config import ConfigError, load_yaml
@@ -39,6 +40,10 @@ __all__ = [
 PRETRAINED_DIR = Path(__file__).resolve().parent
 #: Checkpoint entries only a resumed training needs; not shipped.
 TRAINING_STATE = ("optimizer", "rng")
+#: Dtypes :func:`export_run` may store a network's layer weights in.
+LAYER_DTYPES = {"float32": torch.float32, "float16": torch.float16}
+#: State-dict prefix of a learned update network's layers (the rest are its statistics).
+LAYER_PREFIX = "mlp."
 #: The eval method whose ``tuned`` file ``--pretrained`` replaces.
 METHOD = "l2o"
 
@@ -91,7 +96,7 @@ def fingerprint(name: str) -> dict[str, Any]:
     return {"name": name, "files": {p.name: _sha256(p) for p in files}}
 
 
-def export_run(run_dir: str | Path, out_dir: str | Path) -> Path:
+def export_run(run_dir: str | Path, out_dir: str | Path, layers: str = "float32") -> Path:
     """Write a shipped-learner folder from a training run: every checkpoint that the
     run's ``learned.yaml`` names becomes ``M<m>.safetensors`` in ``out_dir`` (the same
     tensors, bit for bit), and ``out_dir/learned.yaml`` names those files.
@@ -99,8 +104,16 @@ def export_run(run_dir: str | Path, out_dir: str | Path) -> Path:
     Args:
         run_dir: a finished training run (``learned.yaml`` and its checkpoints).
         out_dir: the folder to write (created; files of the same names are replaced).
+        layers: dtype the network's layer weights are stored in: "float32" (bit for bit
+            the run's) or "float16", which halves a learner's file; the layers are rounded
+            once, and the shipped network is then that rounded one (loaded back as
+            float32, so its inference is unchanged), which is why a shipped learner's
+            figures must come from evaluating the shipped file. The input and output
+            statistics stay float32.
     Returns: ``out_dir/learned.yaml``.
     """
+    if layers not in LAYER_DTYPES:
+        raise ConfigError(f"layers: {layers!r} is not valid; choose float32 or float16")
     from l2o.checkpoint import read, save_safetensors
 
     run_dir, out_dir = Path(run_dir), Path(out_dir)
@@ -116,6 +129,12 @@ def export_run(run_dir: str | Path, out_dir: str | Path) -> Path:
         data = read(path, f"samples.{m}.config.update.checkpoint")
         # A resume file's optimiser and RNG states are of no use to a shipped network.
         data = {k: v for k, v in data.items() if k not in TRAINING_STATE}
+        if layers != "float32":
+            data["model"] = {
+                k: v.to(LAYER_DTYPES[layers]) if k.startswith(LAYER_PREFIX) else v
+                for k, v in data["model"].items()
+            }
+            data["stored_layers"] = layers
         save_safetensors(data, target)
         update["checkpoint"] = target.name
     with open(out_dir / "learned.yaml", "w") as fh:
