@@ -43,7 +43,7 @@ from l2o.config import ConfigError, build
 from l2o.costs.base import Cost
 from l2o.dynamics.base import Dynamics
 from l2o.keys import MPCKeys
-from l2o.mpc_step import Distribution, StepResult, best_index, reset_rows
+from l2o.mpc_step import Distribution, StepResult, best_index, reset_rows, row_index
 from l2o.samplers.base import Sampler
 from l2o.shift import Tail, shift, shift_cov
 from l2o.updates.base import UpdateResult, UpdateRule
@@ -315,7 +315,7 @@ class MPCController(TensorDictModuleBase):
         (the same operations in the same order, so the same values); on the CPU in one
         pass (:mod:`l2o.kernels.sampling_warp`) where the bounds are one nonzero scalar
         pair (or there is no clip) and the tensors are float32."""
-        if out.device.type == "cpu" and out.dtype == torch.float32 and not eps.requires_grad:
+        if out.is_cpu and out.dtype == torch.float32 and not eps.requires_grad:
             scalar = None
             if self.config.clip_samples:
                 low, high = bounds if bounds is not None else self._bounds(mean)
@@ -334,7 +334,7 @@ class MPCController(TensorDictModuleBase):
         out.add_(mean[:, None])
         if self.config.clip_samples:
             low, high = bounds if bounds is not None else self._bounds(mean)
-            if out.device.type == "cpu":
+            if out.is_cpu:
                 lo, hi = set(low.tolist()), set(high.tolist())
                 if len(lo) == 1 and len(hi) == 1 and min(lo) <= min(hi):
                     # one bound for every control: the scalar clamp (3x faster than two
@@ -403,7 +403,7 @@ class MPCController(TensorDictModuleBase):
         if self.config.action == "mean":
             return mean[:, 0]
         if self.config.action == "best":
-            return controls[torch.arange(controls.shape[0], device=controls.device), index, 0]
+            return controls[row_index(controls), index, 0]
         if noise is None:
             noise = self.action_noise(mean.shape[0], mean.device, mean.dtype)
         action = mean[:, 0] + cov[:, 0].sqrt() * noise
@@ -518,7 +518,7 @@ class MPCController(TensorDictModuleBase):
         action = self.first_action(
             result.mean, result.cov, controls, idx, noise, (c["low"], c["high"])
         )
-        best_now = controls[torch.arange(controls.shape[0], device=controls.device), idx]
+        best_now = controls[row_index(controls), idx]
         return StepResult(
             action=action,
             next=self.advance(result.mean, result.cov, best_now, result.state, c),
@@ -573,13 +573,15 @@ class MPCController(TensorDictModuleBase):
         # The candidates stay inside this call unless recorded, so on the CPU they reuse
         # one buffer between steps (a fresh one of tens of MB costs more in page faults
         # than the sampling itself).
-        work = None if record or dist.mean.device.type != "cpu" else self._candidate_buffer
+        work = None if record or not dist.mean.is_cpu else self._candidate_buffer
         result = self.step(tensordict.get(k.state), self.context(tensordict), dist, work=work)
-        if not record and result.candidates.device.type == "cpu":
-            self._candidate_buffer = result.candidates
+        if not record and result.candidates.is_cpu:  # past nn.Module's slower __setattr__
+            object.__setattr__(self, "_candidate_buffer", result.candidates)
         out = result.outputs(record)
         action = out.pop("action")
-        tensordict.set(k.mpc, TensorDict(out, batch_size=tensordict.batch_size))
+        # made on the TensorDict's device: set() would otherwise copy the entry to move it
+        mpc = TensorDict(out, batch_size=tensordict.batch_size, device=tensordict.device)
+        tensordict.set(k.mpc, mpc)
         tensordict.set(k.action, action)
         return tensordict
 

@@ -15,6 +15,7 @@ H horizon, A action dim.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -80,10 +81,61 @@ class StepResult:
         return out
 
 
+#: Cached operands per dtype: the dtypes whose CPU kernels read a 0-d operand exactly as
+#: they read a Python number (float16/bfloat16 kernels read the number before it is
+#: rounded to the dtype, so they keep the number).
+_CONSTANTS: dict[torch.dtype, dict[float, torch.Tensor]] = {torch.float32: {}, torch.float64: {}}
+
+
+def constant(value: float, like: torch.Tensor) -> torch.Tensor | float:
+    """``value`` as the scalar operand of an op on ``like``: on the CPU in float32/float64 a
+    cached 0-d CPU tensor of ``like``'s dtype, elsewhere the Python number itself.
+
+    ATen wraps a Python number into a tensor and converts it to the op's dtype on every
+    call, which costs more than a small op's arithmetic; the cached tensor holds the same
+    converted value, so results are bitwise the same. CUDA (graph capture included) and
+    reduced precisions keep the Python number, so their kernels see exactly what they saw.
+    """
+    table = _CONSTANTS.get(like.dtype) if like.is_cpu else None
+    if table is None or (value == 0.0 and math.copysign(1.0, value) < 0.0):
+        return value  # -0.0 is not cached: as a dictionary key it is +0.0
+    cached = table.get(value)
+    if cached is None:
+        cached = table[value] = torch.tensor(value, dtype=like.dtype)
+    return cached
+
+
+def isfinite(x: torch.Tensor) -> torch.Tensor:
+    """``torch.isfinite(x)``, any shape: on the CPU (float32/float64) as ``x * 0 == 0``,
+    which holds exactly where x is finite (inf * 0 and NaN * 0 are NaN) in two elementwise
+    ops, where ``torch.isfinite`` is a composite of several."""
+    zero = constant(0.0, x)
+    if not isinstance(zero, torch.Tensor):
+        return torch.isfinite(x)
+    return torch.mul(x, zero) == zero
+
+
+_ROWS: dict[int, torch.Tensor] = {}
+
+
+def row_index(like: torch.Tensor) -> torch.Tensor:
+    """``arange(B)`` on the device of ``like`` (B, ...), to pick one entry per row: cached
+    on the CPU, where making it costs a dispatch per step; made anew elsewhere (a CUDA
+    graph must not hold on to a cached one)."""
+    b = like.shape[0]
+    if not like.is_cpu:
+        return torch.arange(b, device=like.device)
+    rows = _ROWS.get(b)
+    if rows is None:
+        rows = _ROWS[b] = torch.arange(b)
+    return rows
+
+
 def finite_argmin(costs: torch.Tensor) -> torch.Tensor:
     """Index of the cheapest finite cost per row, (B,) from (B, N); NaN and +-inf never win
     (argmin alone would pick a NaN). A row without a finite cost gives 0."""
-    return torch.where(torch.isfinite(costs), costs, torch.inf).argmin(-1)
+    # nan_to_num maps exactly the non-finite entries to +inf: one op for isfinite + where
+    return costs.nan_to_num(torch.inf, torch.inf, torch.inf).argmin(-1)
 
 
 def best_index(

@@ -19,14 +19,17 @@ def shift(sequence: torch.Tensor, tail: Tail = "repeat", fill: torch.Tensor | No
     Returns:
         (B, H, A): ``(theta_1, ..., theta_{H-1}, theta_bar)``.
     """
+    b, a = sequence.shape[0], sequence.shape[-1]
+    # the new last step is built in one op where it can be (each op is a dispatch per step)
     if tail == "repeat":
         last = sequence[:, -1:]
     elif tail == "zero":
-        last = torch.zeros_like(sequence[:, -1:])
+        last = sequence.new_zeros((b, 1, *sequence.shape[2:]))
     elif tail == "init":
         if fill is None:
             raise ValueError("tail='init' needs a fill value")
-        last = fill.to(sequence).expand(sequence.shape[0], sequence.shape[-1])[:, None]
+        last = fill.to(sequence)
+        last = last.expand(b, 1, a) if last.dim() == 1 else last.expand(b, a)[:, None]
     else:
         raise ValueError(f"unknown tail {tail!r}; choose repeat, zero or init")
     return torch.cat([sequence[:, 1:], last], dim=1)

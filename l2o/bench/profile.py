@@ -45,7 +45,7 @@ def profile_step(controller, td, reps: int, warmup: int) -> dict[str, float]:
     time of the call and of its rollout) and ``aten_ops`` (ATen calls per step)."""
     from tensordict import TensorDict
 
-    from l2o.mpc_step import Distribution
+    from l2o.mpc_step import Distribution, best_index, row_index
 
     k = controller.keys
     device = td.device or torch.device("cpu")
@@ -70,13 +70,11 @@ def profile_step(controller, td, reps: int, warmup: int) -> dict[str, float]:
         rule = controller.update_rule
         result = rule.update(mean, dist.cov, costs, controls, dist.update_state)
         marks.append(now())
-        from l2o.mpc_step import best_index
-
         idx = best_index(costs)
         action = controller.first_action(
             result.mean, result.cov, controls, idx, None, (c["low"], c["high"])
         )
-        best_now = controls[torch.arange(controls.shape[0], device=controls.device), idx]
+        best_now = controls[row_index(controls), idx]
         marks.append(now())
         nxt = controller.advance(result.mean, result.cov, best_now, result.state, c)
         marks.append(now())
@@ -84,7 +82,7 @@ def profile_step(controller, td, reps: int, warmup: int) -> dict[str, float]:
                "costs": costs, "all_nonfinite": result.all_nonfinite}  # fmt: skip
         if nxt.update_state is not None:
             out["update_state"] = nxt.update_state
-        td.set(k.mpc, TensorDict(out, batch_size=td.batch_size))
+        td.set(k.mpc, TensorDict(out, batch_size=td.batch_size, device=td.device))
         td.set(k.action, action)
         marks.append(now())
         return marks

@@ -23,6 +23,27 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from l2o.component import Component
+from l2o.mpc_step import constant, isfinite
+
+
+def _finite_rows(mean: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
+    """(B,) bool: every entry of ``mean`` and of ``cov`` (each (B, ...)) is finite.
+
+    On the CPU (same shape and float32/float64 dtype) from one sum per row of
+    ``mean * 0 + cov * 0``: each term is +-0 where finite and NaN elsewhere, so the sum is
+    +-0 exactly when all are finite (no overflow is possible), in four ops where the two
+    ``isfinite(...).all`` take a dozen.
+    """
+    zero = constant(0.0, mean)
+    if (
+        not isinstance(zero, torch.Tensor)
+        or mean.shape != cov.shape
+        or mean.dtype != cov.dtype
+        or mean.dim() < 2
+    ):
+        return torch.isfinite(mean).flatten(1).all(-1) & torch.isfinite(cov).flatten(1).all(-1)
+    probe = torch.addcmul(torch.mul(mean, zero), cov, zero)
+    return probe.sum(tuple(range(1, mean.dim()))) == zero
 
 
 class UpdateResult(NamedTuple):
@@ -107,21 +128,19 @@ class UpdateRule(Component, TensorDictModuleBase):
         state: TensorDictBase | None = None,
     ) -> UpdateResult:
         """Safe update: see the module docstring. Shapes as in :meth:`_update`."""
-        finite = torch.isfinite(costs)
+        inf, zero = constant(torch.inf, costs), constant(0.0, costs)
+        finite = isfinite(costs)
         any_finite = finite.any(dim=-1)  # (B,)
-        safe_costs = torch.where(finite, costs, torch.full_like(costs, torch.inf))
+        safe_costs = torch.where(finite, costs, inf)
         # An env without a finite sample gets zero costs so the rule's maths stays finite;
         # its result is discarded below.
-        safe_costs = torch.where(any_finite[:, None], safe_costs, torch.zeros_like(costs))
+        safe_costs = torch.where(any_finite[:, None], safe_costs, zero)
         new_mean, new_cov, new_state = self._update(mean, cov, safe_costs, samples, state)
         # Per env, on the device (no host sync): a rule that produced any non-finite entry
         # failed for that env as a whole, so it keeps the whole shifted distribution.
-        usable = (
-            any_finite
-            & torch.isfinite(new_mean).flatten(1).all(-1)
-            & torch.isfinite(new_cov).flatten(1).all(-1)
-        )
-        keep = ~usable[:, None, None]
+        usable = any_finite & _finite_rows(new_mean, new_cov)
+        failed = ~usable  # one negation for both the selection and the flag
+        keep = failed.view(failed.shape[0], 1, 1)
         new_mean = torch.where(keep, mean, new_mean)
         new_cov = torch.where(keep, cov, new_cov)
         if state is not None and new_state is not None:
@@ -133,7 +152,7 @@ class UpdateRule(Component, TensorDictModuleBase):
                 ),
                 state,
             )
-        return UpdateResult(new_mean, new_cov, ~usable, new_state)
+        return UpdateResult(new_mean, new_cov, failed, new_state)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         mean_key, cov_key, costs_key, samples_key = self.in_keys[:4]

@@ -8,6 +8,7 @@ from typing import Literal
 import torch
 
 from l2o.config import ConfigError
+from l2o.mpc_step import constant, isfinite
 from l2o.updates.base import UpdateRule
 
 
@@ -24,7 +25,8 @@ def softmax_weights(
     Returns:
         weights (B, N), each row summing to 1.
     """
-    finite = torch.isfinite(costs)
+    finite = isfinite(costs)
+    inf = constant(torch.inf, costs)
     if normalize != "none":
         fill = torch.zeros_like(costs)
         big = torch.full_like(costs, torch.inf)
@@ -41,16 +43,26 @@ def softmax_weights(
         costs = torch.where(finite, (costs - low) / scale, costs)
     # softmax subtracts the row max of the logits (log-sum-exp) and maps -inf logits to 0.
     # c / -lambda is -c / lambda exactly (IEEE division is sign-symmetric), one pass fewer
-    logits = costs / -temperature
+    neg_temperature = constant(-temperature, costs)
+    logits = costs / neg_temperature
     # A finite cost whose logit overflows (huge costs, tiny temperature) would make a row
     # all -inf and its weights NaN; such a row uses the costs less its minimum finite cost
     # (the best sample's logit is then 0). Selected per row on the device, so other rows
     # keep their exact weights.
-    low = torch.where(finite, costs, torch.inf).amin(-1, keepdim=True)
-    shifted = (costs - low) / -temperature
-    # a finite cost's logit is never NaN (temperature > 0), so non-finite means infinite
-    overflow = (finite & torch.isinf(logits)).any(-1, keepdim=True)
+    low = torch.where(finite, costs, inf).amin(-1, keepdim=True)
+    shifted = (costs - low) / neg_temperature
+    # a finite cost's logit is never NaN (temperature > 0), so non-finite means infinite;
+    # torch.isinf is |x| == inf, written out so that inf is the cached operand
+    if isinstance(inf, torch.Tensor):
+        infinite = logits.abs() == inf
+    else:
+        infinite = torch.isinf(logits)
+    overflow = (finite & infinite).any(-1, keepdim=True)
     return torch.softmax(torch.where(overflow, shifted, logits), dim=-1)
+
+
+#: ``MPPIUpdate._work_rows`` when every row of the work buffer may hold non-zeros.
+_ALL_ROWS = torch.empty(0, dtype=torch.long)
 
 
 @dataclass
@@ -86,8 +98,8 @@ class MPPIUpdate(UpdateRule):
     Config = MPPIConfig
     #: The CPU work buffer of :meth:`_masked_product`, (B, N, H, A), kept between steps.
     _work: torch.Tensor | None = None
-    #: Rows (indices into the B N rows of ``_work``) that may hold non-zeros; every other
-    #: row of ``_work`` is +0.
+    #: Rows (indices into the B N rows of ``_work``, or :data:`_ALL_ROWS`) that may hold
+    #: non-zeros; every other row of ``_work`` is +0.
     _work_rows: torch.Tensor | None = None
 
     def _masked_product(
@@ -105,7 +117,7 @@ class MPPIUpdate(UpdateRule):
         inputs, it is the plain expression.
         """
         grad = torch.is_grad_enabled() and (w.requires_grad or samples.requires_grad)
-        if samples.device.type != "cpu" or grad or not samples.is_contiguous():
+        if not samples.is_cpu or grad or not samples.is_contiguous():
             return torch.where(used, w * samples, 0.0)
         dtype = torch.promote_types(w.dtype, samples.dtype)
         buf = self._work
@@ -113,18 +125,27 @@ class MPPIUpdate(UpdateRule):
             buf = self._work = torch.zeros(samples.shape, dtype=dtype)
             self._work_rows = None
         rows_n = samples.shape[0] * samples.shape[1]
-        flat = buf.view(rows_n, -1)
-        rows = used.reshape(rows_n).nonzero().squeeze(1)
-        if 4 * rows.numel() > rows_n:
+        # a count (no host sync on the CPU) spares the row indices where every sample weighs
+        count = int(used.count_nonzero())
+        if 4 * count > rows_n:
             torch.mul(w, samples, out=buf)
-            if rows.numel() < rows_n:
-                flat.index_fill_(0, (~used).reshape(rows_n).nonzero().squeeze(1), 0.0)
+            rows = _ALL_ROWS
+            if count < rows_n:
+                unused = (~used).reshape(rows_n).nonzero().squeeze(1)
+                buf.view(rows_n, -1).index_fill_(0, unused, 0.0)
+                rows = used.reshape(rows_n).nonzero().squeeze(1)
         else:
-            if self._work_rows is not None:
+            flat = buf.view(rows_n, -1)
+            if self._work_rows is _ALL_ROWS:
+                flat.zero_()
+            elif self._work_rows is not None:
                 flat.index_fill_(0, self._work_rows, 0.0)
+            rows = used.reshape(rows_n).nonzero().squeeze(1)
             weights = w.reshape(rows_n, 1)[rows]
             flat.index_copy_(0, rows, torch.mul(weights, samples.reshape(rows_n, -1)[rows]))
-        self._work_rows = rows
+        # a plain attribute, set past nn.Module.__setattr__ (whose checks cost more per step
+        # than the small products here)
+        object.__setattr__(self, "_work_rows", rows)
         return buf
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
@@ -144,12 +165,15 @@ class MPPIUpdate(UpdateRule):
             the weights w (B, N, 1, 1), the mask ``used`` (B, N, 1, 1) of samples with
             non-zero weight, and the new mean (1 - g_mu) mu~ + g_mu sum_i w_i U_i (B, H, A).
         """
-        w = self.weights(costs)[:, :, None, None]
+        w = self.weights(costs)
+        w = w.view(*w.shape, 1, 1)  # one view where indexing with None takes two
         # A zero-weight sample (non-finite cost) may hold NaN controls, and 0 * NaN is NaN.
-        used = w != 0  # NaN weights still reach the result (and are flagged)
+        used = w != constant(0.0, w)  # NaN weights still reach the result (and are flagged)
         weighted_mean = self._masked_product(w, samples, used).sum(1)
         gamma = self.config.step_size
-        return w, used, (1.0 - gamma) * mean + gamma * weighted_mean
+        # 1 * x is x bit for bit (NaN included), so a unit step skips that product
+        step = weighted_mean if gamma == 1.0 else weighted_mean * constant(gamma, weighted_mean)
+        return w, used, mean * constant(1.0 - gamma, mean) + step
 
     def _update(self, mean, cov, costs, samples, state):
         w, used, new_mean = self.mean_step(mean, costs, samples)
