@@ -16,7 +16,7 @@ import torch
 
 from l2o.mpc_step import best_index, constant, finite_argmin, isfinite, row_index
 from l2o.shift import shift, shift_cov
-from l2o.updates.base import _finite_rows
+from l2o.updates.base import _nonfinite_rows
 from l2o.updates.cem import CEMConfig, CEMUpdate
 from l2o.updates.covo import CoVOConfig, CoVOUpdate
 from l2o.updates.dial import DIALConfig, DIALUpdate
@@ -185,10 +185,10 @@ def test_isfinite_and_finite_rows_match_torch(dtype):
         x[1] = torch.finfo(dtype).tiny / 4  # subnormal
         assert same(isfinite(x), torch.isfinite(x))
         ref = torch.isfinite(x).flatten(1).all(-1) & torch.isfinite(y).flatten(1).all(-1)
-        assert same(_finite_rows(x, y), ref)
+        assert same(_nonfinite_rows(x, y), ~ref)
     y1 = y[:, :1]  # another shape: the previous expression itself
     ref = torch.isfinite(x).flatten(1).all(-1) & torch.isfinite(y1).flatten(1).all(-1)
-    assert same(_finite_rows(x, y1), ref)
+    assert same(_nonfinite_rows(x, y1), ~ref)
 
 
 @pytest.mark.parametrize("dtype", DTYPES)

@@ -108,7 +108,12 @@ def sample_kernel(
 
 class Sampler:
     """One recorded launch of :func:`sample_kernel` per layout, its arrays swapped per
-    call (Warp's argument checks and packing cost more than a small launch's arithmetic)."""
+    call (Warp's argument checks and packing cost more than a small launch's arithmetic).
+
+    ``scale`` and ``mean`` are new tensors on every step: where contiguous they are copied
+    into two tensors the launch stays bound to, since a copy of (B, H, A) floats costs a
+    fraction of re-pointing a recorded launch at a new array (the bits are the same).
+    """
 
     def __init__(self):
         self._launches: dict = {}
@@ -134,10 +139,13 @@ class Sampler:
                 kept = self._contiguous = (eps, eps._version, eps.contiguous())
             eps = kept[2]
         per_env = eps.dim() == 4
-        arrays = (scale, mean, eps if per_env else eps[None], out)
+        arrays = [scale, mean, eps if per_env else eps[None], out]
         key = (*((t.shape, t.stride()) for t in arrays), bounds)
         entry = self._launches.get(key)
         if entry is None:
+            # the staged inputs: the launch reads these tensors, refilled on every call
+            staged = [t.clone() if t.is_contiguous() else None for t in arrays[:2]]
+            arrays[:2] = [t if copy is None else copy for t, copy in zip(arrays, staged)]
             low, high = bounds if bounds is not None else (0.0, 0.0)
             cmd = wp.launch(
                 sample_kernel,
@@ -147,9 +155,12 @@ class Sampler:
                 device="cpu",
                 record_cmd=True,
             )
-            entry = self._launches[key] = (cmd, [t.data_ptr() for t in arrays])
+            entry = self._launches[key] = (cmd, [t.data_ptr() for t in arrays], staged)
         else:
-            cmd, ptrs = entry
+            cmd, ptrs, staged = entry
+            for i, copy in enumerate(staged):
+                if copy is not None:
+                    arrays[i] = copy.copy_(arrays[i])
             for i, (position, t) in enumerate(zip((0, 1, 2, 7), arrays, strict=True)):
                 if ptrs[i] != t.data_ptr():
                     cmd.set_param_at_index_from_ctype(position, wp.from_torch(t, return_ctype=True))

@@ -26,8 +26,8 @@ from l2o.component import Component
 from l2o.mpc_step import constant, isfinite
 
 
-def _finite_rows(mean: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
-    """(B,) bool: every entry of ``mean`` and of ``cov`` (each (B, ...)) is finite.
+def _nonfinite_rows(mean: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
+    """(B,) bool: ``mean`` or ``cov`` (each (B, ...)) has a non-finite entry in that row.
 
     On the CPU (same shape and float32/float64 dtype) from one sum per row of
     ``mean * 0 + cov * 0``: each term is +-0 where finite and NaN elsewhere, so the sum is
@@ -41,9 +41,9 @@ def _finite_rows(mean: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
         or mean.dtype != cov.dtype
         or mean.dim() < 2
     ):
-        return torch.isfinite(mean).flatten(1).all(-1) & torch.isfinite(cov).flatten(1).all(-1)
+        return ~(torch.isfinite(mean).flatten(1).all(-1) & torch.isfinite(cov).flatten(1).all(-1))
     probe = torch.addcmul(torch.mul(mean, zero), cov, zero)
-    return probe.sum(tuple(range(1, mean.dim()))) == zero
+    return probe.sum(tuple(range(1, mean.dim()))) != zero
 
 
 class UpdateResult(NamedTuple):
@@ -129,23 +129,24 @@ class UpdateRule(Component, TensorDictModuleBase):
     ) -> UpdateResult:
         """Safe update: see the module docstring. Shapes as in :meth:`_update`."""
         inf, zero = constant(torch.inf, costs), constant(0.0, costs)
-        finite = isfinite(costs)
-        any_finite = finite.any(dim=-1)  # (B,)
-        safe_costs = torch.where(finite, costs, inf)
+        # the masks of what fails rather than of what holds: no negation is needed
+        nonfinite = ~isfinite(costs) if isinstance(zero, float) else costs * zero != zero
+        none_finite = nonfinite.all(dim=-1)  # (B,)
+        safe_costs = torch.where(nonfinite, inf, costs)
         # An env without a finite sample gets zero costs so the rule's maths stays finite;
         # its result is discarded below.
-        safe_costs = torch.where(any_finite[:, None], safe_costs, zero)
+        safe_costs = torch.where(none_finite[:, None], zero, safe_costs)
         new_mean, new_cov, new_state = self._update(mean, cov, safe_costs, samples, state)
         # Per env, on the device (no host sync): a rule that produced any non-finite entry
         # failed for that env as a whole, so it keeps the whole shifted distribution.
-        usable = any_finite & _finite_rows(new_mean, new_cov)
-        failed = ~usable  # one negation for both the selection and the flag
+        failed = none_finite | _nonfinite_rows(new_mean, new_cov)
         keep = failed.view(failed.shape[0], 1, 1)
         new_mean = torch.where(keep, mean, new_mean)
         new_cov = torch.where(keep, cov, new_cov)
         if state is not None and new_state is not None:
             # An environment that kept its distribution keeps its recurrent state too
             # (e.g. momentum must not absorb a gradient computed from placeholder costs).
+            usable = ~failed
             new_state = new_state.apply(
                 lambda new, old: torch.where(
                     usable.reshape(-1, *([1] * (new.dim() - 1))), new, old

@@ -49,16 +49,22 @@ def softmax_weights(
     # all -inf and its weights NaN; such a row uses the costs less its minimum finite cost
     # (the best sample's logit is then 0). Selected per row on the device, so other rows
     # keep their exact weights.
-    low = torch.where(finite, costs, inf).amin(-1, keepdim=True)
-    shifted = (costs - low) / neg_temperature
     # a finite cost's logit is never NaN (temperature > 0), so non-finite means infinite;
     # torch.isinf is |x| == inf, written out so that inf is the cached operand
     if isinstance(inf, torch.Tensor):
         infinite = logits.abs() == inf
     else:
         infinite = torch.isinf(logits)
-    overflow = (finite & infinite).any(-1, keepdim=True)
-    return torch.softmax(torch.where(overflow, shifted, logits), dim=-1)
+    overflow = finite & infinite
+    # On the CPU, asking whether any row overflows waits for no device, and where none does
+    # the selection below is a copy of the logits: their softmax is the same, five ops
+    # sooner. Autograd keeps the selection (its backward adds the other branch's zeros).
+    if costs.is_cpu and not (costs.requires_grad and torch.is_grad_enabled()):
+        if not overflow.any():
+            return torch.softmax(logits, dim=-1)
+    low = torch.where(finite, costs, inf).amin(-1, keepdim=True)
+    shifted = (costs - low) / neg_temperature
+    return torch.softmax(torch.where(overflow.any(-1, keepdim=True), shifted, logits), dim=-1)
 
 
 #: ``MPPIUpdate._work_rows`` when every row of the work buffer may hold non-zeros.
