@@ -9,6 +9,22 @@ import torch
 Tail = Literal["repeat", "zero", "init"]
 
 
+_ZEROS: dict[tuple, torch.Tensor] = {}
+
+
+def _zero_tail(shape: tuple, like: torch.Tensor) -> torch.Tensor:
+    """Zeros of ``shape`` like ``like``, only ever read (by the shift's cat): cached on the
+    CPU, where making them is four dispatches per call; made anew elsewhere (a CUDA graph
+    must not hold on to a cached one)."""
+    if not like.is_cpu:
+        return like.new_zeros(shape)
+    key = (shape, like.dtype)
+    zeros = _ZEROS.get(key)
+    if zeros is None:
+        zeros = _ZEROS[key] = like.new_zeros(shape)
+    return zeros
+
+
 def shift(sequence: torch.Tensor, tail: Tail = "repeat", fill: torch.Tensor | None = None):
     """Drop the first step of a planned sequence and append a new last step.
 
@@ -24,7 +40,7 @@ def shift(sequence: torch.Tensor, tail: Tail = "repeat", fill: torch.Tensor | No
     if tail == "repeat":
         last = sequence[:, -1:]
     elif tail == "zero":
-        last = sequence.new_zeros((b, 1, *sequence.shape[2:]))
+        last = _zero_tail((b, 1, *sequence.shape[2:]), sequence)
     elif tail == "init":
         if fill is None:
             raise ValueError("tail='init' needs a fill value")

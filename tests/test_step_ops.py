@@ -153,11 +153,13 @@ def spoil(x: torch.Tensor, g: torch.Generator, share: float = 0.15) -> torch.Ten
     return x
 
 
-def costs_batch(g, b, n, dtype, scale=1.0):
+def costs_batch(g, b, n, dtype, scale=1.0, spoilt=True):
     """(b, n) costs on ``scale`` with non-finite entries; row 1 has no finite cost, row 2
     only finite ones, one of them huge (its logit overflows at a small temperature), row 3
     only finite ones on ``scale``."""
     costs = scale * (10.0 + 5.0 * torch.randn(b, n, generator=g, dtype=torch.float64))
+    if not spoilt:  # every cost finite: the host-side shortcuts' case
+        return costs.to(dtype)
     costs = spoil(costs, g).to(dtype)
     if b > 1:
         costs[1] = torch.tensor([math.nan, math.inf, -math.inf], dtype=dtype).repeat(n)[:n]
@@ -196,8 +198,8 @@ def test_isfinite_and_finite_rows_match_torch(dtype):
 @pytest.mark.parametrize("temperature", (1.0, 0.3, 1e-38, 7.0))
 def test_softmax_weights_match_the_previous_expression(dtype, normalize, temperature):
     g = torch.Generator().manual_seed(2)
-    for scale in (1e-3, 1.0, 1e4):
-        costs = costs_batch(g, 5, 17, dtype, scale)
+    for scale, spoilt in ((1e-3, True), (1.0, True), (1e4, True), (1.0, False), (1e30, False)):
+        costs = costs_batch(g, 5, 17, dtype, scale, spoilt)
         got, ref = (
             softmax_weights(costs, temperature, normalize),
             ref_softmax_weights(costs, temperature, normalize),
@@ -260,13 +262,13 @@ RULES = [
 ]
 
 
-def _problem(g, b, n, dtype, scale):
+def _problem(g, b, n, dtype, scale, spoilt=True):
     mean = torch.randn(b, H, A, generator=g, dtype=torch.float64).to(dtype)
     cov = (torch.rand(b, H, A, generator=g, dtype=torch.float64) + 0.1).to(dtype)
     samples = mean[:, None] + cov.sqrt()[:, None] * torch.randn(
         b, n, H, A, generator=g, dtype=torch.float64
     ).to(dtype)
-    costs = costs_batch(g, b, n, dtype, scale)
+    costs = costs_batch(g, b, n, dtype, scale, spoilt)
     samples[costs.isnan()] = math.nan  # a failed sample's controls may be NaN too
     samples[0, 1, 0, 0] = math.inf  # a finite-cost sample with an infinite control: rule fails
     return mean, cov, costs, samples
@@ -291,23 +293,25 @@ def test_update_matches_the_previous_wrapper_and_mean_step(cls, config, dtype):
     state_ref = ref.initial_state(b, "cpu", dtype)
     # the cost scale changes how many samples weigh, so the work buffer's dense and sparse
     # paths follow each other in every order
-    for scale in (1.0, 1e3, 1e3, 1e-3, 1e3, 1.0, 1e-3):
-        mean, cov, costs, samples = _problem(g, b, n, dtype, scale)
+    for step, scale in enumerate((1.0, 1e3, 1e3, 1e-3, 1e3, 1.0, 1e-3, 1.0, 1e3)):
+        spoilt = step % 3 != 2
+        mean, cov, costs, samples = _problem(g, b, n, dtype, scale, spoilt)
         out = new.update(mean, cov, costs, samples, state_new)
         want = ref_call(mean, cov, costs, samples, state_ref)
         assert same(out.mean, want[0]) and same(out.cov, want[1])
         assert same(out.all_nonfinite, want[2])
-        assert out.all_nonfinite[1] and not out.all_nonfinite[3]
+        assert not out.all_nonfinite[3] and (out.all_nonfinite[1] or not spoilt)
         if state_new is not None:
             for key in state_new.keys(True, True):
                 assert same(out.state.get(key), want[3].get(key))
         state_new, state_ref = out.state, want[3]
 
 
-def test_gradients_through_the_update_match():
+@pytest.mark.parametrize("spoilt", (True, False))
+def test_gradients_through_the_update_match(spoilt):
     """Learned rules train through the update: the gradients must not change either."""
     g = torch.Generator().manual_seed(6)
-    mean, cov, costs, samples = _problem(g, 5, 10, torch.float64, 1.0)
+    mean, cov, costs, samples = _problem(g, 5, 10, torch.float64, 1.0, spoilt)
     costs[0] = costs[0].nan_to_num(1.0, 2.0, 3.0)  # row 0 gives gradients for every cost
     samples = samples.nan_to_num(0.0, 1.0, -1.0)
     config = MPPIConfig(temperature=0.5, step_size=0.7, cov_step_size=0.2)

@@ -15,6 +15,7 @@ fallback goes unreported.
 
 from __future__ import annotations
 
+import math
 from abc import abstractmethod
 from typing import ClassVar, NamedTuple
 
@@ -128,18 +129,31 @@ class UpdateRule(Component, TensorDictModuleBase):
         state: TensorDictBase | None = None,
     ) -> UpdateResult:
         """Safe update: see the module docstring. Shapes as in :meth:`_update`."""
-        inf, zero = constant(torch.inf, costs), constant(0.0, costs)
-        # the masks of what fails rather than of what holds: no negation is needed
-        nonfinite = ~isfinite(costs) if isinstance(zero, float) else costs * zero != zero
-        none_finite = nonfinite.all(dim=-1)  # (B,)
-        safe_costs = torch.where(nonfinite, inf, costs)
-        # An env without a finite sample gets zero costs so the rule's maths stays finite;
-        # its result is discarded below.
-        safe_costs = torch.where(none_finite[:, None], zero, safe_costs)
+        none_finite = None
+        if (
+            costs.is_cpu
+            and costs.numel()
+            and not (costs.requires_grad and torch.is_grad_enabled())
+            and float(costs.abs().amax()) < math.inf  # NaN fails too
+        ):
+            # Every cost is finite (asked on the host, which waits for no device on the
+            # CPU): the selections below would copy the costs, in six ops where this is two.
+            safe_costs = costs.clone()
+        else:
+            inf, zero = constant(torch.inf, costs), constant(0.0, costs)
+            # the masks of what fails rather than of what holds: no negation is needed
+            nonfinite = ~isfinite(costs) if isinstance(zero, float) else costs * zero != zero
+            none_finite = nonfinite.all(dim=-1)  # (B,)
+            safe_costs = torch.where(nonfinite, inf, costs)
+            # An env without a finite sample gets zero costs so the rule's maths stays
+            # finite; its result is discarded below.
+            safe_costs = torch.where(none_finite[:, None], zero, safe_costs)
         new_mean, new_cov, new_state = self._update(mean, cov, safe_costs, samples, state)
         # Per env, on the device (no host sync): a rule that produced any non-finite entry
         # failed for that env as a whole, so it keeps the whole shifted distribution.
-        failed = none_finite | _nonfinite_rows(new_mean, new_cov)
+        failed = _nonfinite_rows(new_mean, new_cov)
+        if none_finite is not None:
+            failed = none_finite | failed
         keep = failed.view(failed.shape[0], 1, 1)
         new_mean = torch.where(keep, mean, new_mean)
         new_cov = torch.where(keep, cov, new_cov)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -25,9 +26,8 @@ def softmax_weights(
     Returns:
         weights (B, N), each row summing to 1.
     """
-    finite = isfinite(costs)
-    inf = constant(torch.inf, costs)
     if normalize != "none":
+        finite = isfinite(costs)
         fill = torch.zeros_like(costs)
         big = torch.full_like(costs, torch.inf)
         low = torch.where(finite, costs, big).amin(-1, keepdim=True)
@@ -45,26 +45,25 @@ def softmax_weights(
     # c / -lambda is -c / lambda exactly (IEEE division is sign-symmetric), one pass fewer
     neg_temperature = constant(-temperature, costs)
     logits = costs / neg_temperature
+    # On the CPU, asking the host waits for no device: where no logit is infinite (nor NaN,
+    # which would hide one from the maximum) no row can overflow, so the selection below
+    # is a copy of the logits and their softmax is the same, in a few ops where the
+    # selection takes a dozen. Autograd keeps the selection (its backward differs in the
+    # sign of zero gradients).
+    if costs.is_cpu and logits.numel() and not (costs.requires_grad and torch.is_grad_enabled()):
+        if float(logits.abs().amax()) < math.inf:  # a float: no scalar to wrap
+            return torch.softmax(logits, dim=-1)
+    finite = isfinite(costs)
+    inf = constant(torch.inf, costs)
     # A finite cost whose logit overflows (huge costs, tiny temperature) would make a row
     # all -inf and its weights NaN; such a row uses the costs less its minimum finite cost
     # (the best sample's logit is then 0). Selected per row on the device, so other rows
     # keep their exact weights.
-    # a finite cost's logit is never NaN (temperature > 0), so non-finite means infinite;
-    # torch.isinf is |x| == inf, written out so that inf is the cached operand
-    if isinstance(inf, torch.Tensor):
-        infinite = logits.abs() == inf
-    else:
-        infinite = torch.isinf(logits)
-    overflow = finite & infinite
-    # On the CPU, asking whether any row overflows waits for no device, and where none does
-    # the selection below is a copy of the logits: their softmax is the same, five ops
-    # sooner. Autograd keeps the selection (its backward adds the other branch's zeros).
-    if costs.is_cpu and not (costs.requires_grad and torch.is_grad_enabled()):
-        if not overflow.any():
-            return torch.softmax(logits, dim=-1)
     low = torch.where(finite, costs, inf).amin(-1, keepdim=True)
     shifted = (costs - low) / neg_temperature
-    return torch.softmax(torch.where(overflow.any(-1, keepdim=True), shifted, logits), dim=-1)
+    # a finite cost's logit is never NaN (temperature > 0), so non-finite means infinite
+    overflow = (finite & torch.isinf(logits)).any(-1, keepdim=True)
+    return torch.softmax(torch.where(overflow, shifted, logits), dim=-1)
 
 
 #: ``MPPIUpdate._work_rows`` when every row of the work buffer may hold non-zeros.
