@@ -43,7 +43,14 @@ from l2o.config import ConfigError, build
 from l2o.costs.base import Cost
 from l2o.dynamics.base import Dynamics
 from l2o.keys import MPCKeys
-from l2o.mpc_step import Distribution, StepResult, best_index, reset_rows, row_index
+from l2o.mpc_step import (
+    Distribution,
+    StepResult,
+    best_index,
+    reset_rows,
+    row_index,
+    uniform_bounds,
+)
 from l2o.samplers.base import Sampler
 from l2o.shift import Tail, shift, shift_cov
 from l2o.updates.base import UpdateResult, UpdateRule
@@ -318,10 +325,8 @@ class MPCController(TensorDictModuleBase):
         if out.is_cpu and out.dtype == torch.float32 and not eps.requires_grad:
             scalar = None
             if self.config.clip_samples:
-                low, high = bounds if bounds is not None else self._bounds(mean)
-                lo, hi = set(low.tolist()), set(high.tolist())
-                if len(lo) == 1 and len(hi) == 1 and 0.0 not in lo | hi and min(lo) <= min(hi):
-                    scalar = (min(lo), min(hi))
+                scalar = uniform_bounds(*(bounds if bounds is not None else self._bounds(mean)))
+                scalar = None if scalar is None or 0.0 in scalar else scalar
             if scalar is not None or not self.config.clip_samples:
                 from l2o.kernels.sampling_warp import Sampler
 
@@ -334,12 +339,10 @@ class MPCController(TensorDictModuleBase):
         out.add_(mean[:, None])
         if self.config.clip_samples:
             low, high = bounds if bounds is not None else self._bounds(mean)
-            if out.is_cpu:
-                lo, hi = set(low.tolist()), set(high.tolist())
-                if len(lo) == 1 and len(hi) == 1 and min(lo) <= min(hi):
-                    # one bound for every control: the scalar clamp (3x faster than two
-                    # broadcast passes) gives max(min(u, high), low) exactly when low <= high
-                    return out.clamp_(min(lo), min(hi))
+            if out.is_cpu and (scalar := uniform_bounds(low, high)) is not None:
+                # one bound for every control: the scalar clamp (3x faster than two
+                # broadcast passes) gives max(min(u, high), low) exactly when low <= high
+                return out.clamp_(*scalar)
             # bounds laid out as (H, A), so that the passes run over whole rows
             h, a = out.shape[-2:]
             torch.minimum(out, high.expand(h, a).contiguous(), out=out)

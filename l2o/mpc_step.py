@@ -115,6 +115,23 @@ def isfinite(x: torch.Tensor) -> torch.Tensor:
     return torch.mul(x, zero) == zero
 
 
+#: (low, high, their in-place versions, the result) of the last :func:`uniform_bounds`
+_BOUNDS: list = [None]
+
+
+def uniform_bounds(low: torch.Tensor, high: torch.Tensor) -> tuple[float, float] | None:
+    """(low, high) as two floats where every control has the same bounds and low <= high,
+    else None; from ``low``, ``high`` (A,) on the CPU. Read once per pair of tensors (and
+    in-place version) rather than per step, as each read is a host copy."""
+    tag = None if low.is_inference() or high.is_inference() else (low._version, high._version)
+    memo = _BOUNDS[0]
+    if tag is None or memo is None or memo[0] is not low or memo[1] is not high or memo[2] != tag:
+        lo, hi = set(low.tolist()), set(high.tolist())
+        one = len(lo) == 1 and len(hi) == 1 and min(lo) <= min(hi)
+        memo = _BOUNDS[0] = (low, high, tag, (min(lo), min(hi)) if one else None)
+    return memo[3]
+
+
 _ROWS: dict[int, torch.Tensor] = {}
 
 

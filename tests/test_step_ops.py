@@ -14,7 +14,14 @@ import math
 import pytest
 import torch
 
-from l2o.mpc_step import best_index, constant, finite_argmin, isfinite, row_index
+from l2o.mpc_step import (
+    best_index,
+    constant,
+    finite_argmin,
+    isfinite,
+    row_index,
+    uniform_bounds,
+)
 from l2o.shift import shift, shift_cov
 from l2o.updates.base import _nonfinite_rows
 from l2o.updates.cem import CEMConfig, CEMUpdate
@@ -245,6 +252,20 @@ def test_constant_and_row_index():
     assert isinstance(neg_zero, float) and math.copysign(1.0, neg_zero) < 0
     assert math.copysign(1.0, constant(0.0, x32).item()) > 0
     assert same(row_index(torch.zeros(5, 2)), torch.arange(5))
+
+
+def test_uniform_bounds_follow_the_tensors():
+    """The previous per-step reading: one value per bound and low <= high, else None."""
+    low, high = torch.full((3,), -2.0), torch.full((3,), 5.0)
+    assert uniform_bounds(low, high) == (-2.0, 5.0)
+    high[1] = 4.0  # changed in place: read again
+    assert uniform_bounds(low, high) is None
+    high.fill_(-3.0)
+    assert uniform_bounds(low, high) is None  # low > high
+    assert uniform_bounds(low, torch.full((3,), 1.5)) == (-2.0, 1.5)
+    with torch.inference_mode():
+        lo, hi = torch.zeros(2), torch.ones(2)
+    assert uniform_bounds(lo, hi) == (0.0, 1.0)
 
 
 # -- whole updates, over several steps ---------------------------------------------------------

@@ -121,6 +121,7 @@ class Sampler:
         # strided set is copied once, not on every call (the kernel's loop over
         # contiguous rows is the fast one)
         self._contiguous: tuple | None = None
+        self._view: tuple | None = None  # (perturbations, their layout, their view)
 
     @staticmethod
     def fits(*tensors: torch.Tensor) -> bool:
@@ -139,7 +140,12 @@ class Sampler:
                 kept = self._contiguous = (eps, eps._version, eps.contiguous())
             eps = kept[2]
         per_env = eps.dim() == 4
-        arrays = [scale, mean, eps if per_env else eps[None], out]
+        if not per_env:  # a fixed sampler's set: its (1, N, H, A) view made once
+            view = self._view
+            where = (eps.data_ptr(), eps.shape, eps.stride())
+            if view is None or view[0] is not eps or view[1] != where:
+                view = self._view = (eps, where, eps[None])
+        arrays = [scale, mean, eps if per_env else view[2], out]
         key = (*((t.shape, t.stride()) for t in arrays), bounds)
         entry = self._launches.get(key)
         if entry is None:

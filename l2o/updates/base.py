@@ -134,10 +134,11 @@ class UpdateRule(Component, TensorDictModuleBase):
             costs.is_cpu
             and costs.numel()
             and not (costs.requires_grad and torch.is_grad_enabled())
-            and float(costs.abs().amax()) < math.inf  # NaN fails too
+            and math.isfinite(float(costs.sum()))
         ):
-            # Every cost is finite (asked on the host, which waits for no device on the
-            # CPU): the selections below would copy the costs, in six ops where this is two.
+            # Every cost is finite (a sum is finite only then, and asking the host waits for
+            # no device on the CPU; one that overflows takes the long way): the selections
+            # below would copy the costs, in six ops where this is two.
             safe_costs = costs.clone()
         else:
             inf, zero = constant(torch.inf, costs), constant(0.0, costs)

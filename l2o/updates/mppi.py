@@ -45,13 +45,13 @@ def softmax_weights(
     # c / -lambda is -c / lambda exactly (IEEE division is sign-symmetric), one pass fewer
     neg_temperature = constant(-temperature, costs)
     logits = costs / neg_temperature
-    # On the CPU, asking the host waits for no device: where no logit is infinite (nor NaN,
-    # which would hide one from the maximum) no row can overflow, so the selection below
-    # is a copy of the logits and their softmax is the same, in a few ops where the
-    # selection takes a dozen. Autograd keeps the selection (its backward differs in the
-    # sign of zero gradients).
-    if costs.is_cpu and logits.numel() and not (costs.requires_grad and torch.is_grad_enabled()):
-        if float(logits.abs().amax()) < math.inf:  # a float: no scalar to wrap
+    # On the CPU, asking the host waits for no device: where the logits' sum is finite so
+    # is every logit (one whose sum overflows takes the long way), no row can overflow, so
+    # the selection below is a copy of the logits and their softmax is the same, in a few
+    # ops where the selection takes a dozen. Autograd keeps the selection (its backward
+    # differs in the sign of zero gradients).
+    if costs.is_cpu and not (costs.requires_grad and torch.is_grad_enabled()):
+        if math.isfinite(float(logits.sum())):
             return torch.softmax(logits, dim=-1)
     finite = isfinite(costs)
     inf = constant(torch.inf, costs)
