@@ -274,7 +274,7 @@ class MPCController(TensorDictModuleBase):
         warm start and rule state become the initial ones; the other rows keep theirs).
         Called by :meth:`forward` before every step."""
         k = self.keys
-        if k.mpc not in tensordict.keys(True):
+        if tensordict.get(k.mpc, None) is None:  # a lookup, cheaper than a keys view
             return self.reset(tensordict)
         is_init = tensordict.get(k.is_init, None)
         if is_init is None:
@@ -328,13 +328,14 @@ class MPCController(TensorDictModuleBase):
                 scalar = uniform_bounds(*(bounds if bounds is not None else self._bounds(mean)))
                 scalar = None if scalar is None or 0.0 in scalar else scalar
             if scalar is not None or not self.config.clip_samples:
-                from l2o.kernels.sampling_warp import Sampler
+                sampler = self._fused_sampler
+                if sampler is None:  # imported here, not per step: Warp loads only if used
+                    from l2o.kernels.sampling_warp import Sampler
 
+                    sampler = self._fused_sampler = Sampler()
                 scale = cov.sqrt()
-                if Sampler.fits(out, scale, mean, eps):
-                    if self._fused_sampler is None:
-                        self._fused_sampler = Sampler()
-                    return self._fused_sampler(out, scale, mean, eps, scalar)
+                if sampler.fits(out, scale, mean, eps):
+                    return sampler(out, scale, mean, eps, scalar)
         torch.mul(cov.sqrt()[:, None], eps, out=out)
         out.add_(mean[:, None])
         if self.config.clip_samples:

@@ -146,7 +146,8 @@ class Sampler:
             if view is None or view[0] is not eps or view[1] != where:
                 view = self._view = (eps, where, eps[None])
         arrays = [scale, mean, eps if per_env else view[2], out]
-        key = (*((t.shape, t.stride()) for t in arrays), bounds)
+        key = (scale.shape, scale.stride(), mean.shape, mean.stride(), arrays[2].shape,
+               arrays[2].stride(), out.shape, out.stride(), bounds)  # fmt: skip
         entry = self._launches.get(key)
         if entry is None:
             # the staged inputs: the launch reads these tensors, refilled on every call
