@@ -176,8 +176,10 @@ class MPPIUpdate(UpdateRule):
         used = w != constant(0.0, w)  # NaN weights still reach the result (and are flagged)
         weighted_mean = self._masked_product(w, samples, used).sum(1)
         gamma = self.config.step_size
-        # 1 * x is x bit for bit (NaN included), so a unit step skips that product
-        step = weighted_mean if gamma == 1.0 else weighted_mean * constant(gamma, weighted_mean)
+        # on the CPU 1 * x is x bit for bit (a NaN's payload included), so a unit step skips
+        # that product; CUDA's product returns a canonical NaN, so it keeps it
+        unit = gamma == 1.0 and weighted_mean.is_cpu
+        step = weighted_mean if unit else weighted_mean * constant(gamma, weighted_mean)
         return w, used, mean * constant(1.0 - gamma, mean) + step
 
     def _update(self, mean, cov, costs, samples, state):
