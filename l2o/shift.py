@@ -9,6 +9,7 @@ import torch
 Tail = Literal["repeat", "zero", "init"]
 
 
+_REPEAT: dict[int, torch.Tensor] = {}
 _ZEROS: dict[tuple, torch.Tensor] = {}
 
 
@@ -35,8 +36,15 @@ def shift(sequence: torch.Tensor, tail: Tail = "repeat", fill: torch.Tensor | No
     Returns:
         (B, H, A): ``(theta_1, ..., theta_{H-1}, theta_bar)``.
     """
-    b, a = sequence.shape[0], sequence.shape[-1]
-    # the new last step is built in one op where it can be (each op is a dispatch per step)
+    # Each op is a dispatch per step, so the shift takes as few as it can (same values).
+    b, a, h = sequence.shape[0], sequence.shape[-1], sequence.shape[1]
+    # the steps 1, ..., H-1, H-1 by a cached index on the CPU (autograd keeps the cat: the
+    # index's backward sums the last step's two gradients in another order)
+    if tail == "repeat" and sequence.is_cpu and not sequence.requires_grad:
+        index = _REPEAT.get(h)
+        if index is None:
+            index = _REPEAT[h] = torch.tensor([*range(1, h), h - 1])
+        return sequence.index_select(1, index)
     if tail == "repeat":
         last = sequence[:, -1:]
     elif tail == "zero":

@@ -231,13 +231,25 @@ def test_finite_argmin_and_best_index_match(dtype):
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
-def test_shift_matches_the_previous_expression(dtype):
+@pytest.mark.parametrize("h", (1, 2, H))
+def test_shift_matches_the_previous_expression(dtype, h):
     g = torch.Generator().manual_seed(4)
-    seq = spoil(torch.randn(4, H, A, generator=g), g).to(dtype)
+    seq = spoil(torch.randn(4, h, A, generator=g), g).to(dtype)
+    seq[0, -1] = -0.0
     for fill in (torch.randn(A, generator=g), torch.randn(4, A, generator=g, dtype=dtype)):
         for tail in ("repeat", "zero", "init"):
-            got, ref = shift(seq, tail, fill), ref_shift(seq, tail, fill)
-            assert same(got, ref) and got.stride() == ref.stride()
+            for source in (seq, seq.transpose(0, 1).contiguous().transpose(0, 1)):
+                got, ref = shift(source, tail, fill), ref_shift(source, tail, fill)
+                assert same(got, ref) and got.stride() == ref.stride()
+            # gradients through the shift (signed zeros included)
+            grads = []
+            for fn in (shift, ref_shift):
+                leaf = seq.detach().clone().requires_grad_(True)
+                weight = torch.randn(4, h, A, generator=torch.Generator().manual_seed(7))
+                weight[0] = -0.0
+                out = fn(leaf, tail, fill)
+                grads.append(torch.autograd.grad((out * weight.to(dtype)).sum(), leaf)[0])
+            assert same(*grads)
     init_cov = torch.rand(A, generator=g, dtype=dtype)
     assert same(shift_cov(seq, "zero", init_cov), ref_shift(seq, "init", init_cov))
 
