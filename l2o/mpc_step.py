@@ -6,7 +6,10 @@ same stages: the controller's ``forward``, the CUDA-graph controller, DAgger's m
 expert/learner collection and :class:`~l2o.envs.update_env.UpdateEnv` (where an RL policy
 is the update). This module holds what those stages exchange -- :class:`Distribution` in,
 :class:`StepResult` out -- and the pure tensor rules among them: which candidate is the
-"best" (:func:`best_index`) and how a new episode's rows are reset (:func:`reset_rows`).
+"best" (:func:`best_index`) and how a new episode's rows are reset (:func:`reset_rows`),
+and the small helpers that keep the step's CPU ops few (:func:`constant`, :func:`isfinite`,
+:func:`row_index`, :func:`uniform_bounds`): at a small N each op's dispatch costs more than
+its arithmetic.
 
 Shapes: B environments, N samples, N' candidates (N plus the optional shifted mean and
 previous best, :attr:`MPCConfig.num_candidates <l2o.controller.MPCConfig.num_candidates>`),
