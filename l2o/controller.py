@@ -43,14 +43,7 @@ from l2o.config import ConfigError, build
 from l2o.costs.base import Cost
 from l2o.dynamics.base import Dynamics
 from l2o.keys import MPCKeys
-from l2o.mpc_step import (
-    Distribution,
-    StepResult,
-    best_index,
-    reset_rows,
-    row_index,
-    uniform_bounds,
-)
+from l2o.mpc_step import Distribution, StepResult, best_index, reset_rows, row_index, uniform_bounds
 from l2o.samplers.base import Sampler
 from l2o.shift import Tail, shift, shift_cov
 from l2o.updates.base import UpdateResult, UpdateRule
@@ -450,8 +443,11 @@ class MPCController(TensorDictModuleBase):
         mean = dist.mean
         if eps is None:
             eps = self.perturbations(mean.shape[0], mean.device, mean.dtype)
-        inputs = (mean, dist.cov, dist.best, eps)
-        key = (*((t.shape, t.stride(), t.dtype) for t in inputs), str(mean.device))
+        cov, best = dist.cov, dist.best
+        inputs = (mean, cov, best, eps)  # their layout's key, spelt out (cheaper per step)
+        key = (mean.shape, mean.stride(), mean.dtype, cov.shape, cov.stride(), cov.dtype,
+               best.shape, best.stride(), best.dtype, eps.shape, eps.stride(), eps.dtype,
+               mean.device)  # fmt: skip
         layout = self._layouts.get(key)
         if layout is None or not _in_place_ok(*inputs):
             # the plain expression: its result's memory layout (which the later sums

@@ -26,6 +26,24 @@ def _zero_tail(shape: tuple, like: torch.Tensor) -> torch.Tensor:
     return zeros
 
 
+#: (fill, its (B, 1, A) view) per (id(fill), B, A): a fill of the sequence's dtype on the
+#: CPU, so the view (which follows the fill's in-place changes) is made once
+_TAILS: dict[tuple, tuple] = {}
+
+
+def _init_tail(fill: torch.Tensor, like: torch.Tensor, b: int, a: int) -> torch.Tensor:
+    """``fill`` (A,) or (B, A) as the (B, 1, A) new last step of ``like``."""
+    cached = fill.is_cpu and like.is_cpu and fill.dtype == like.dtype and fill.dim() == 1
+    if cached and not fill.requires_grad:
+        key = (id(fill), b, a)
+        entry = _TAILS.get(key)
+        if entry is None or entry[0] is not fill:
+            entry = _TAILS[key] = (fill, fill.expand(b, 1, a))
+        return entry[1]
+    last = fill.to(like)
+    return last.expand(b, 1, a) if last.dim() == 1 else last.expand(b, a)[:, None]
+
+
 def shift(sequence: torch.Tensor, tail: Tail = "repeat", fill: torch.Tensor | None = None):
     """Drop the first step of a planned sequence and append a new last step.
 
@@ -52,8 +70,7 @@ def shift(sequence: torch.Tensor, tail: Tail = "repeat", fill: torch.Tensor | No
     elif tail == "init":
         if fill is None:
             raise ValueError("tail='init' needs a fill value")
-        last = fill.to(sequence)
-        last = last.expand(b, 1, a) if last.dim() == 1 else last.expand(b, a)[:, None]
+        last = _init_tail(fill, sequence, b, a)
     else:
         raise ValueError(f"unknown tail {tail!r}; choose repeat, zero or init")
     return torch.cat([sequence[:, 1:], last], dim=1)

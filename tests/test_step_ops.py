@@ -252,6 +252,8 @@ def test_shift_matches_the_previous_expression(dtype, h):
             assert same(*grads)
     init_cov = torch.rand(A, generator=g, dtype=dtype)
     assert same(shift_cov(seq, "zero", init_cov), ref_shift(seq, "init", init_cov))
+    init_cov.mul_(3.0)  # changed in place: the new last step follows
+    assert same(shift_cov(seq, "zero", init_cov), ref_shift(seq, "init", init_cov))
 
 
 def test_constant_and_row_index():
