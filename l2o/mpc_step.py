@@ -92,14 +92,15 @@ _CONSTANTS: dict[torch.dtype, dict[float, torch.Tensor]] = {torch.float32: {}, t
 
 def constant(value: float, like: torch.Tensor) -> torch.Tensor | float:
     """``value`` as the scalar operand of an op on ``like``: on the CPU in float32/float64 a
-    cached 0-d CPU tensor of ``like``'s dtype, elsewhere the Python number itself.
+    cached 0-d CPU tensor of ``like``'s dtype, elsewhere the Python number itself (and a
+    tensor ``value``, e.g. a learned temperature, as it is).
 
     ATen wraps a Python number into a tensor and converts it to the op's dtype on every
     call, which costs more than a small op's arithmetic; the cached tensor holds the same
     converted value, so results are bitwise the same. CUDA (graph capture included) and
     reduced precisions keep the Python number, so their kernels see exactly what they saw.
     """
-    table = _CONSTANTS.get(like.dtype) if like.is_cpu else None
+    table = _CONSTANTS.get(like.dtype) if like.is_cpu and type(value) is float else None
     if table is None or (value == 0.0 and math.copysign(1.0, value) < 0.0):
         return value  # -0.0 is not cached: as a dictionary key it is +0.0
     cached = table.get(value)

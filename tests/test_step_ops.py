@@ -216,6 +216,25 @@ def test_softmax_weights_match_the_previous_expression(dtype, normalize, tempera
         assert torch.isfinite(got[2]).all()
 
 
+@pytest.mark.parametrize("normalize", ("none", "minmax"))
+@pytest.mark.parametrize("spoilt", (True, False))
+def test_softmax_weights_with_a_learned_temperature(normalize, spoilt):
+    """A temperature head's (B, 1) tensor: the same weights and the same gradients."""
+    g = torch.Generator().manual_seed(8)
+    costs = costs_batch(g, 5, 11, torch.float64, 1.0, spoilt)
+    lam = torch.rand(5, 1, generator=g, dtype=torch.float64) + 0.05
+    out = []
+    for fn in (softmax_weights, ref_softmax_weights):
+        leaf = lam.clone().requires_grad_(True)
+        w = fn(costs, leaf, normalize)
+        weight = torch.linspace(-1.0, 1.0, w.numel(), dtype=torch.float64).view_as(w)
+        loss = (w.nan_to_num(0.0) * weight).sum()
+        out.append((w, torch.autograd.grad(loss, leaf)[0]))
+        with torch.no_grad():
+            assert same(fn(costs, lam, normalize), w.detach())
+    assert same(out[0][0].detach(), out[1][0].detach()) and same(out[0][1], out[1][1])
+
+
 @pytest.mark.parametrize("dtype", (*DTYPES, torch.float16))
 def test_finite_argmin_and_best_index_match(dtype):
     g = torch.Generator().manual_seed(3)

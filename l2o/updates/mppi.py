@@ -20,7 +20,7 @@ def softmax_weights(
 
     Args:
         costs: (B, N); +inf entries get weight exactly 0.
-        temperature: lambda > 0.
+        temperature: lambda > 0, a number or a tensor broadcasting with ``costs``.
         normalize: rescale costs per step first: "minmax" to [0, 1] over the finite costs,
             "std" by their standard deviation, "none" raw.
     Returns:
@@ -49,8 +49,9 @@ def softmax_weights(
     # is every logit (one whose sum overflows takes the long way), no row can overflow, so
     # the selection below is a copy of the logits and their softmax is the same, in a few
     # ops where the selection takes a dozen. Autograd keeps the selection (its backward
-    # differs in the sign of zero gradients).
-    if costs.is_cpu and not (costs.requires_grad and torch.is_grad_enabled()):
+    # differs in the sign of zero gradients), as for a learned (tensor) temperature.
+    tracked = costs.requires_grad or isinstance(temperature, torch.Tensor)
+    if costs.is_cpu and not (tracked and torch.is_grad_enabled()):
         if math.isfinite(float(logits.sum())):
             return torch.softmax(logits, dim=-1)
     finite = isfinite(costs)
