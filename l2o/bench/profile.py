@@ -63,7 +63,7 @@ def profile_step(controller, td, reps: int, warmup: int) -> dict[str, float]:
         marks.append(now())
         work = controller._candidate_buffer
         controls = controller.propose(dist, eps, (c["low"], c["high"]), out=work)
-        controller._candidate_buffer = controls
+        object.__setattr__(controller, "_candidate_buffer", controls)  # as forward sets it
         marks.append(now())
         costs = controller.evaluate(td.get(k.state), controls, controller.context(td))
         marks.append(now())
