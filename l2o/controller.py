@@ -43,7 +43,7 @@ from l2o.config import ConfigError, build
 from l2o.costs.base import Cost
 from l2o.dynamics.base import Dynamics
 from l2o.keys import MPCKeys
-from l2o.mpc_step import Distribution, StepResult, best_index, reset_rows
+from l2o.mpc_step import Distribution, StepResult, best_index, reset_rows, row_index, uniform_bounds
 from l2o.samplers.base import Sampler
 from l2o.shift import Tail, shift, shift_cov
 from l2o.updates.base import UpdateResult, UpdateRule
@@ -267,7 +267,7 @@ class MPCController(TensorDictModuleBase):
         warm start and rule state become the initial ones; the other rows keep theirs).
         Called by :meth:`forward` before every step."""
         k = self.keys
-        if k.mpc not in tensordict.keys(True):
+        if tensordict.get(k.mpc, None) is None:  # a lookup, cheaper than a keys view
             return self.reset(tensordict)
         is_init = tensordict.get(k.is_init, None)
         if is_init is None:
@@ -315,31 +315,28 @@ class MPCController(TensorDictModuleBase):
         (the same operations in the same order, so the same values); on the CPU in one
         pass (:mod:`l2o.kernels.sampling_warp`) where the bounds are one nonzero scalar
         pair (or there is no clip) and the tensors are float32."""
-        if out.device.type == "cpu" and out.dtype == torch.float32 and not eps.requires_grad:
+        if out.is_cpu and out.dtype == torch.float32 and not eps.requires_grad:
             scalar = None
             if self.config.clip_samples:
-                low, high = bounds if bounds is not None else self._bounds(mean)
-                lo, hi = set(low.tolist()), set(high.tolist())
-                if len(lo) == 1 and len(hi) == 1 and 0.0 not in lo | hi and min(lo) <= min(hi):
-                    scalar = (min(lo), min(hi))
+                scalar = uniform_bounds(*(bounds if bounds is not None else self._bounds(mean)))
+                scalar = None if scalar is None or 0.0 in scalar else scalar
             if scalar is not None or not self.config.clip_samples:
-                from l2o.kernels.sampling_warp import Sampler
+                sampler = self._fused_sampler
+                if sampler is None:  # imported here, not per step: Warp loads only if used
+                    from l2o.kernels.sampling_warp import Sampler
 
+                    sampler = self._fused_sampler = Sampler()
                 scale = cov.sqrt()
-                if Sampler.fits(out, scale, mean, eps):
-                    if self._fused_sampler is None:
-                        self._fused_sampler = Sampler()
-                    return self._fused_sampler(out, scale, mean, eps, scalar)
+                if sampler.fits(out, scale, mean, eps):
+                    return sampler(out, scale, mean, eps, scalar)
         torch.mul(cov.sqrt()[:, None], eps, out=out)
         out.add_(mean[:, None])
         if self.config.clip_samples:
             low, high = bounds if bounds is not None else self._bounds(mean)
-            if out.device.type == "cpu":
-                lo, hi = set(low.tolist()), set(high.tolist())
-                if len(lo) == 1 and len(hi) == 1 and min(lo) <= min(hi):
-                    # one bound for every control: the scalar clamp (3x faster than two
-                    # broadcast passes) gives max(min(u, high), low) exactly when low <= high
-                    return out.clamp_(min(lo), min(hi))
+            if out.is_cpu and (scalar := uniform_bounds(low, high)) is not None:
+                # one bound for every control: the scalar clamp (3x faster than two
+                # broadcast passes) gives max(min(u, high), low) exactly when low <= high
+                return out.clamp_(*scalar)
             # bounds laid out as (H, A), so that the passes run over whole rows
             h, a = out.shape[-2:]
             torch.minimum(out, high.expand(h, a).contiguous(), out=out)
@@ -403,7 +400,7 @@ class MPCController(TensorDictModuleBase):
         if self.config.action == "mean":
             return mean[:, 0]
         if self.config.action == "best":
-            return controls[torch.arange(controls.shape[0], device=controls.device), index, 0]
+            return controls[row_index(controls), index, 0]
         if noise is None:
             noise = self.action_noise(mean.shape[0], mean.device, mean.dtype)
         action = mean[:, 0] + cov[:, 0].sqrt() * noise
@@ -446,8 +443,11 @@ class MPCController(TensorDictModuleBase):
         mean = dist.mean
         if eps is None:
             eps = self.perturbations(mean.shape[0], mean.device, mean.dtype)
-        inputs = (mean, dist.cov, dist.best, eps)
-        key = (*((t.shape, t.stride(), t.dtype) for t in inputs), str(mean.device))
+        cov, best = dist.cov, dist.best
+        inputs = (mean, cov, best, eps)  # their layout's key, spelt out (cheaper per step)
+        key = (mean.shape, mean.stride(), mean.dtype, cov.shape, cov.stride(), cov.dtype,
+               best.shape, best.stride(), best.dtype, eps.shape, eps.stride(), eps.dtype,
+               mean.device)  # fmt: skip
         layout = self._layouts.get(key)
         if layout is None or not _in_place_ok(*inputs):
             # the plain expression: its result's memory layout (which the later sums
@@ -518,7 +518,7 @@ class MPCController(TensorDictModuleBase):
         action = self.first_action(
             result.mean, result.cov, controls, idx, noise, (c["low"], c["high"])
         )
-        best_now = controls[torch.arange(controls.shape[0], device=controls.device), idx]
+        best_now = controls[row_index(controls), idx]
         return StepResult(
             action=action,
             next=self.advance(result.mean, result.cov, best_now, result.state, c),
@@ -573,13 +573,15 @@ class MPCController(TensorDictModuleBase):
         # The candidates stay inside this call unless recorded, so on the CPU they reuse
         # one buffer between steps (a fresh one of tens of MB costs more in page faults
         # than the sampling itself).
-        work = None if record or dist.mean.device.type != "cpu" else self._candidate_buffer
+        work = None if record or not dist.mean.is_cpu else self._candidate_buffer
         result = self.step(tensordict.get(k.state), self.context(tensordict), dist, work=work)
-        if not record and result.candidates.device.type == "cpu":
-            self._candidate_buffer = result.candidates
+        if not record and result.candidates.is_cpu:  # past nn.Module's slower __setattr__
+            object.__setattr__(self, "_candidate_buffer", result.candidates)
         out = result.outputs(record)
         action = out.pop("action")
-        tensordict.set(k.mpc, TensorDict(out, batch_size=tensordict.batch_size))
+        # made on the TensorDict's device: set() would otherwise copy the entry to move it
+        mpc = TensorDict(out, batch_size=tensordict.batch_size, device=tensordict.device)
+        tensordict.set(k.mpc, mpc)
         tensordict.set(k.action, action)
         return tensordict
 

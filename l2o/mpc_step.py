@@ -6,7 +6,10 @@ same stages: the controller's ``forward``, the CUDA-graph controller, DAgger's m
 expert/learner collection and :class:`~l2o.envs.update_env.UpdateEnv` (where an RL policy
 is the update). This module holds what those stages exchange -- :class:`Distribution` in,
 :class:`StepResult` out -- and the pure tensor rules among them: which candidate is the
-"best" (:func:`best_index`) and how a new episode's rows are reset (:func:`reset_rows`).
+"best" (:func:`best_index`) and how a new episode's rows are reset (:func:`reset_rows`),
+and the small helpers that keep the step's CPU ops few (:func:`constant`, :func:`isfinite`,
+:func:`row_index`, :func:`uniform_bounds`): at a small N each op's dispatch costs more than
+its arithmetic.
 
 Shapes: B environments, N samples, N' candidates (N plus the optional shifted mean and
 previous best, :attr:`MPCConfig.num_candidates <l2o.controller.MPCConfig.num_candidates>`),
@@ -15,6 +18,7 @@ H horizon, A action dim.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -80,10 +84,79 @@ class StepResult:
         return out
 
 
+#: Cached operands per dtype: the dtypes whose CPU kernels read a 0-d operand exactly as
+#: they read a Python number (float16/bfloat16 kernels read the number before it is
+#: rounded to the dtype, so they keep the number).
+_CONSTANTS: dict[torch.dtype, dict[float, torch.Tensor]] = {torch.float32: {}, torch.float64: {}}
+
+
+def constant(value: float, like: torch.Tensor) -> torch.Tensor | float:
+    """``value`` as the scalar operand of an op on ``like``: on the CPU in float32/float64 a
+    cached 0-d CPU tensor of ``like``'s dtype, elsewhere the Python number itself (and a
+    tensor ``value``, e.g. a learned temperature, as it is).
+
+    ATen wraps a Python number into a tensor and converts it to the op's dtype on every
+    call, which costs more than a small op's arithmetic; the cached tensor holds the same
+    converted value, so results are bitwise the same. CUDA (graph capture included) and
+    reduced precisions keep the Python number, so their kernels see exactly what they saw.
+    """
+    table = _CONSTANTS.get(like.dtype) if like.is_cpu and type(value) is float else None
+    if table is None or (value == 0.0 and math.copysign(1.0, value) < 0.0):
+        return value  # -0.0 is not cached: as a dictionary key it is +0.0
+    cached = table.get(value)
+    if cached is None:
+        cached = table[value] = torch.tensor(value, dtype=like.dtype)
+    return cached
+
+
+def isfinite(x: torch.Tensor) -> torch.Tensor:
+    """``torch.isfinite(x)``, any shape: on the CPU (float32/float64) as ``x * 0 == 0``,
+    which holds exactly where x is finite (inf * 0 and NaN * 0 are NaN) in two elementwise
+    ops, where ``torch.isfinite`` is a composite of several."""
+    zero = constant(0.0, x)
+    if not isinstance(zero, torch.Tensor):
+        return torch.isfinite(x)
+    return torch.mul(x, zero) == zero
+
+
+#: (low, high, their in-place versions, the result) of the last :func:`uniform_bounds`
+_BOUNDS: list = [None]
+
+
+def uniform_bounds(low: torch.Tensor, high: torch.Tensor) -> tuple[float, float] | None:
+    """(low, high) as two floats where every control has the same bounds and low <= high,
+    else None; from ``low``, ``high`` (A,) on the CPU. Read once per pair of tensors (and
+    in-place version) rather than per step, as each read is a host copy."""
+    tag = None if low.is_inference() or high.is_inference() else (low._version, high._version)
+    memo = _BOUNDS[0]
+    if tag is None or memo is None or memo[0] is not low or memo[1] is not high or memo[2] != tag:
+        lo, hi = set(low.tolist()), set(high.tolist())
+        one = len(lo) == 1 and len(hi) == 1 and min(lo) <= min(hi)
+        memo = _BOUNDS[0] = (low, high, tag, (min(lo), min(hi)) if one else None)
+    return memo[3]
+
+
+_ROWS: dict[int, torch.Tensor] = {}
+
+
+def row_index(like: torch.Tensor) -> torch.Tensor:
+    """``arange(B)`` on the device of ``like`` (B, ...), to pick one entry per row: cached
+    on the CPU, where making it costs a dispatch per step; made anew elsewhere (a CUDA
+    graph must not hold on to a cached one)."""
+    b = like.shape[0]
+    if not like.is_cpu:
+        return torch.arange(b, device=like.device)
+    rows = _ROWS.get(b)
+    if rows is None:
+        rows = _ROWS[b] = torch.arange(b)
+    return rows
+
+
 def finite_argmin(costs: torch.Tensor) -> torch.Tensor:
     """Index of the cheapest finite cost per row, (B,) from (B, N); NaN and +-inf never win
     (argmin alone would pick a NaN). A row without a finite cost gives 0."""
-    return torch.where(torch.isfinite(costs), costs, torch.inf).argmin(-1)
+    # nan_to_num maps exactly the non-finite entries to +inf: one op for isfinite + where
+    return costs.nan_to_num(torch.inf, torch.inf, torch.inf).argmin(-1)
 
 
 def best_index(

@@ -15,6 +15,7 @@ fallback goes unreported.
 
 from __future__ import annotations
 
+import math
 from abc import abstractmethod
 from typing import ClassVar, NamedTuple
 
@@ -23,6 +24,27 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from l2o.component import Component
+from l2o.mpc_step import constant, isfinite
+
+
+def _nonfinite_rows(mean: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
+    """(B,) bool: ``mean`` or ``cov`` (each (B, ...)) has a non-finite entry in that row.
+
+    On the CPU (same shape and float32/float64 dtype) from one sum per row of
+    ``mean * 0 + cov * 0``: each term is +-0 where finite and NaN elsewhere, so the sum is
+    +-0 exactly when all are finite (no overflow is possible), in four ops where the two
+    ``isfinite(...).all`` take a dozen.
+    """
+    zero = constant(0.0, mean)
+    if (
+        not isinstance(zero, torch.Tensor)
+        or mean.shape != cov.shape
+        or mean.dtype != cov.dtype
+        or mean.dim() < 2
+    ):
+        return ~(torch.isfinite(mean).flatten(1).all(-1) & torch.isfinite(cov).flatten(1).all(-1))
+    probe = torch.addcmul(torch.mul(mean, zero), cov, zero)
+    return probe.sum(tuple(range(1, mean.dim()))) != zero
 
 
 class UpdateResult(NamedTuple):
@@ -107,33 +129,46 @@ class UpdateRule(Component, TensorDictModuleBase):
         state: TensorDictBase | None = None,
     ) -> UpdateResult:
         """Safe update: see the module docstring. Shapes as in :meth:`_update`."""
-        finite = torch.isfinite(costs)
-        any_finite = finite.any(dim=-1)  # (B,)
-        safe_costs = torch.where(finite, costs, torch.full_like(costs, torch.inf))
-        # An env without a finite sample gets zero costs so the rule's maths stays finite;
-        # its result is discarded below.
-        safe_costs = torch.where(any_finite[:, None], safe_costs, torch.zeros_like(costs))
+        none_finite = None
+        if (
+            costs.is_cpu
+            and costs.numel()
+            and not (costs.requires_grad and torch.is_grad_enabled())
+            and math.isfinite(float(costs.sum()))
+        ):
+            # Every cost is finite (a sum is finite only then, and asking the host waits for
+            # no device on the CPU; one that overflows takes the long way): the selections
+            # below would copy the costs, in six ops where this is two.
+            safe_costs = costs.clone()
+        else:
+            inf, zero = constant(torch.inf, costs), constant(0.0, costs)
+            # the masks of what fails rather than of what holds: no negation is needed
+            nonfinite = ~isfinite(costs) if isinstance(zero, float) else costs * zero != zero
+            none_finite = nonfinite.all(dim=-1)  # (B,)
+            safe_costs = torch.where(nonfinite, inf, costs)
+            # An env without a finite sample gets zero costs so the rule's maths stays
+            # finite; its result is discarded below.
+            safe_costs = torch.where(none_finite[:, None], zero, safe_costs)
         new_mean, new_cov, new_state = self._update(mean, cov, safe_costs, samples, state)
         # Per env, on the device (no host sync): a rule that produced any non-finite entry
         # failed for that env as a whole, so it keeps the whole shifted distribution.
-        usable = (
-            any_finite
-            & torch.isfinite(new_mean).flatten(1).all(-1)
-            & torch.isfinite(new_cov).flatten(1).all(-1)
-        )
-        keep = ~usable[:, None, None]
+        failed = _nonfinite_rows(new_mean, new_cov)
+        if none_finite is not None:
+            failed = none_finite | failed
+        keep = failed.view(failed.shape[0], 1, 1)
         new_mean = torch.where(keep, mean, new_mean)
         new_cov = torch.where(keep, cov, new_cov)
         if state is not None and new_state is not None:
             # An environment that kept its distribution keeps its recurrent state too
             # (e.g. momentum must not absorb a gradient computed from placeholder costs).
+            usable = ~failed
             new_state = new_state.apply(
                 lambda new, old: torch.where(
                     usable.reshape(-1, *([1] * (new.dim() - 1))), new, old
                 ),
                 state,
             )
-        return UpdateResult(new_mean, new_cov, ~usable, new_state)
+        return UpdateResult(new_mean, new_cov, failed, new_state)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         mean_key, cov_key, costs_key, samples_key = self.in_keys[:4]

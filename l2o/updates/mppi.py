@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
 import torch
 
 from l2o.config import ConfigError
+from l2o.mpc_step import constant, isfinite
 from l2o.updates.base import UpdateRule
 
 
@@ -18,14 +20,14 @@ def softmax_weights(
 
     Args:
         costs: (B, N); +inf entries get weight exactly 0.
-        temperature: lambda > 0.
+        temperature: lambda > 0, a number or a tensor broadcasting with ``costs``.
         normalize: rescale costs per step first: "minmax" to [0, 1] over the finite costs,
             "std" by their standard deviation, "none" raw.
     Returns:
         weights (B, N), each row summing to 1.
     """
-    finite = torch.isfinite(costs)
     if normalize != "none":
+        finite = isfinite(costs)
         fill = torch.zeros_like(costs)
         big = torch.full_like(costs, torch.inf)
         low = torch.where(finite, costs, big).amin(-1, keepdim=True)
@@ -41,16 +43,32 @@ def softmax_weights(
         costs = torch.where(finite, (costs - low) / scale, costs)
     # softmax subtracts the row max of the logits (log-sum-exp) and maps -inf logits to 0.
     # c / -lambda is -c / lambda exactly (IEEE division is sign-symmetric), one pass fewer
-    logits = costs / -temperature
+    neg_temperature = constant(-temperature, costs)
+    logits = costs / neg_temperature
+    # On the CPU, asking the host waits for no device: where the logits' sum is finite so
+    # is every logit (one whose sum overflows takes the long way), no row can overflow, so
+    # the selection below is a copy of the logits and their softmax is the same, in a few
+    # ops where the selection takes a dozen. Autograd keeps the selection (its backward
+    # differs in the sign of zero gradients), as for a learned (tensor) temperature.
+    tracked = costs.requires_grad or isinstance(temperature, torch.Tensor)
+    if costs.is_cpu and not (tracked and torch.is_grad_enabled()):
+        if math.isfinite(float(logits.sum())):
+            return torch.softmax(logits, dim=-1)
+    finite = isfinite(costs)
+    inf = constant(torch.inf, costs)
     # A finite cost whose logit overflows (huge costs, tiny temperature) would make a row
     # all -inf and its weights NaN; such a row uses the costs less its minimum finite cost
     # (the best sample's logit is then 0). Selected per row on the device, so other rows
     # keep their exact weights.
-    low = torch.where(finite, costs, torch.inf).amin(-1, keepdim=True)
-    shifted = (costs - low) / -temperature
+    low = torch.where(finite, costs, inf).amin(-1, keepdim=True)
+    shifted = (costs - low) / neg_temperature
     # a finite cost's logit is never NaN (temperature > 0), so non-finite means infinite
     overflow = (finite & torch.isinf(logits)).any(-1, keepdim=True)
     return torch.softmax(torch.where(overflow, shifted, logits), dim=-1)
+
+
+#: ``MPPIUpdate._work_rows`` when every row of the work buffer may hold non-zeros.
+_ALL_ROWS = torch.empty(0, dtype=torch.long)
 
 
 @dataclass
@@ -86,8 +104,8 @@ class MPPIUpdate(UpdateRule):
     Config = MPPIConfig
     #: The CPU work buffer of :meth:`_masked_product`, (B, N, H, A), kept between steps.
     _work: torch.Tensor | None = None
-    #: Rows (indices into the B N rows of ``_work``) that may hold non-zeros; every other
-    #: row of ``_work`` is +0.
+    #: Rows (indices into the B N rows of ``_work``, or :data:`_ALL_ROWS`) that may hold
+    #: non-zeros; every other row of ``_work`` is +0.
     _work_rows: torch.Tensor | None = None
 
     def _masked_product(
@@ -105,7 +123,7 @@ class MPPIUpdate(UpdateRule):
         inputs, it is the plain expression.
         """
         grad = torch.is_grad_enabled() and (w.requires_grad or samples.requires_grad)
-        if samples.device.type != "cpu" or grad or not samples.is_contiguous():
+        if not samples.is_cpu or grad or not samples.is_contiguous():
             return torch.where(used, w * samples, 0.0)
         dtype = torch.promote_types(w.dtype, samples.dtype)
         buf = self._work
@@ -113,18 +131,27 @@ class MPPIUpdate(UpdateRule):
             buf = self._work = torch.zeros(samples.shape, dtype=dtype)
             self._work_rows = None
         rows_n = samples.shape[0] * samples.shape[1]
-        flat = buf.view(rows_n, -1)
-        rows = used.reshape(rows_n).nonzero().squeeze(1)
-        if 4 * rows.numel() > rows_n:
+        # a count (no host sync on the CPU) spares the row indices where every sample weighs
+        count = int(used.count_nonzero())
+        if 4 * count > rows_n:
             torch.mul(w, samples, out=buf)
-            if rows.numel() < rows_n:
-                flat.index_fill_(0, (~used).reshape(rows_n).nonzero().squeeze(1), 0.0)
+            rows = _ALL_ROWS
+            if count < rows_n:
+                unused = (~used).reshape(rows_n).nonzero().squeeze(1)
+                buf.view(rows_n, -1).index_fill_(0, unused, 0.0)
+                rows = used.reshape(rows_n).nonzero().squeeze(1)
         else:
-            if self._work_rows is not None:
+            flat = buf.view(rows_n, -1)
+            if self._work_rows is _ALL_ROWS:
+                flat.zero_()
+            elif self._work_rows is not None:
                 flat.index_fill_(0, self._work_rows, 0.0)
+            rows = used.reshape(rows_n).nonzero().squeeze(1)
             weights = w.reshape(rows_n, 1)[rows]
             flat.index_copy_(0, rows, torch.mul(weights, samples.reshape(rows_n, -1)[rows]))
-        self._work_rows = rows
+        # a plain attribute, set past nn.Module.__setattr__ (whose checks cost more per step
+        # than the small products here)
+        object.__setattr__(self, "_work_rows", rows)
         return buf
 
     def weights(self, costs: torch.Tensor) -> torch.Tensor:
@@ -144,12 +171,17 @@ class MPPIUpdate(UpdateRule):
             the weights w (B, N, 1, 1), the mask ``used`` (B, N, 1, 1) of samples with
             non-zero weight, and the new mean (1 - g_mu) mu~ + g_mu sum_i w_i U_i (B, H, A).
         """
-        w = self.weights(costs)[:, :, None, None]
+        w = self.weights(costs)
+        w = w.view(*w.shape, 1, 1)  # one view where indexing with None takes two
         # A zero-weight sample (non-finite cost) may hold NaN controls, and 0 * NaN is NaN.
-        used = w != 0  # NaN weights still reach the result (and are flagged)
+        used = w != constant(0.0, w)  # NaN weights still reach the result (and are flagged)
         weighted_mean = self._masked_product(w, samples, used).sum(1)
         gamma = self.config.step_size
-        return w, used, (1.0 - gamma) * mean + gamma * weighted_mean
+        # on the CPU 1 * x is x bit for bit (a NaN's payload included), so a unit step skips
+        # that product; CUDA's product returns a canonical NaN, so it keeps it
+        unit = gamma == 1.0 and weighted_mean.is_cpu
+        step = weighted_mean if unit else weighted_mean * constant(gamma, weighted_mean)
+        return w, used, mean * constant(1.0 - gamma, mean) + step
 
     def _update(self, mean, cov, costs, samples, state):
         w, used, new_mean = self.mean_step(mean, costs, samples)
