@@ -26,7 +26,7 @@ REACHER_RESULTS = ROOT / "results" / "franka_reacher" / "l2o_pretrained" / "eval
 SHIPPED = {
     "cartpole_l2o": ([2, 4, 8], ("cartpole-v1", "train cartpole_l2o", "results/cartpole")),
     "franka_reacher_l2o": (
-        [4],
+        [2, 4, 8, 16, 32, 64],
         ("franka_reacher-v2", "train franka_reacher_l2o", "results/franka_reacher"),
     ),
     "franka_obstacles_l2o": (
@@ -152,30 +152,39 @@ def test_the_shipped_learner_is_package_data_with_a_model_card(name):
         assert word in card, word
 
 
-def test_the_reacher_learner_is_the_presets_network():
-    """The shipped network is the one the preset's recipe builds: its spec is the preset's
-    learner (width, dropout, cost scaling) over the task's horizon and 7 joints, for 4
-    samples plus the shifted-mean and previous-best candidates, and its weights load."""
+def test_the_reacher_learners_are_the_presets_networks():
+    """The shipped networks are the ones the preset's recipe builds, one per learner count:
+    each spec is the preset's learner (width, dropout, cost scaling) over the task's horizon
+    and 7 joints, for M samples plus the shifted-mean and previous-best candidates; the
+    layers are stored as float16, the statistics as float32, and the weights load."""
     from l2o.api import experiment_config
     from l2o.updates.learned import net_from_checkpoint
 
     config = experiment_config("franka_reacher_l2o")
     folder = pretrained.pretrained_dir("franka_reacher_l2o")
-    data = ckpt.load(folder / "M4.safetensors", "update")
-    learner = config.train["learner"]
-    meta = data["meta"]
-    assert (meta["hidden"], meta["dropout"], meta["cost_norm"]) == (
-        learner["hidden"],
-        learner["dropout"],
-        learner["cost_norm"],
-    )
-    assert (meta["horizon"], meta["action_dim"]) == (config.controller["horizon"], 7)
-    assert meta["num_samples"] == 4 + 2 and meta["gated"] and meta["sequence_inputs"] == 1
-    net_from_checkpoint(data)  # strict: every tensor of its spec, of its shape
-    built = UpdateNet(NetSpec(30, 7, 6, hidden=2048, cost_norm="minmax", sequence_inputs=1))
-    shapes = {k: tuple(t.shape) for k, t in built.state_dict().items()}
-    assert {k: tuple(t.shape) for k, t in data["model"].items()} == shapes
-    assert config.eval["methods"]["l2o"]["samples"] == [4]  # what --pretrained runs
+    learner, counts = config.train["learner"], config.train["learner_samples"]
+    assert sorted(counts) == [2, 4, 8, 16, 32, 64]
+    assert config.eval["methods"]["l2o"].get("samples") is None  # --pretrained runs them all
+    for m in counts:
+        data = ckpt.load(folder / f"M{m}.safetensors", "update")
+        meta = data["meta"]
+        assert (meta["hidden"], meta["dropout"], meta["cost_norm"]) == (
+            learner["hidden"],
+            learner["dropout"],
+            learner["cost_norm"],
+        )
+        assert (meta["horizon"], meta["action_dim"]) == (config.controller["horizon"], 7)
+        assert meta["num_samples"] == m + 2 and meta["gated"] and meta["sequence_inputs"] == 1
+        assert data["stored_layers"] == "float16"
+        for name, tensor in data["model"].items():
+            half = name.startswith(pretrained.LAYER_PREFIX)
+            assert tensor.dtype == (torch.float16 if half else torch.float32), name
+        net_from_checkpoint(data)  # strict: every tensor of its spec, of its shape
+        spec = NetSpec(
+            30, 7, m + 2, hidden=learner["hidden"], cost_norm="minmax", sequence_inputs=1
+        )
+        shapes = {k: tuple(t.shape) for k, t in UpdateNet(spec).state_dict().items()}
+        assert {k: tuple(t.shape) for k, t in data["model"].items()} == shapes
 
 
 def test_pretrained_reproduces_the_committed_per_episode_flags(tmp_path):
@@ -199,20 +208,24 @@ def test_pretrained_reproduces_the_committed_per_episode_flags(tmp_path):
 
 
 def test_pretrained_reacher_reproduces_the_committed_flags_of_its_first_episodes(tmp_path):
-    """The shipped Franka Reacher learner, rerun on the first 22 of the committed eval's 150
-    test episodes (8 of them solved there), flag for flag. Unlike Cartpole's, its episodes
-    end alike in a batch of 22 (and of 12) as in the committed batch of 150."""
+    """The shipped Franka Reacher learners at 8 and 2 samples, rerun on the first 16 of the
+    committed eval's 150 test episodes, flag for flag (with some of them solved, so the
+    check sees both outcomes)."""
     committed = json.loads(REACHER_RESULTS.read_text())
-    n = 22
+    n = 16
     out = tmp_path / "again"
     args = ["eval", "franka_reacher_l2o", "--pretrained", "--methods", "l2o", "--no-progress"]
-    assert main([*args, f"eval.episodes={n}", "--out", str(out)]) == 0
+    assert main([*args, "--samples", "8,2", f"eval.episodes={n}", "--out", str(out)]) == 0
     again = json.loads((out / "eval.json").read_text())
     assert again["pretrained"] == committed["pretrained"]  # the same files, by hash
-    expected = [r for r in committed["rows"] if r["method"] == "l2o"]
-    assert [r["num_samples"] for r in expected] == [4]
-    assert sum(expected[0]["success_per_episode"][:n]) == 8  # the check sees solved episodes
-    assert again["rows"][0]["success_per_episode"] == expected[0]["success_per_episode"][:n]
+    expected = {
+        r["num_samples"]: r["success_per_episode"][:n]
+        for r in committed["rows"]
+        if r["method"] == "l2o" and r["num_samples"] in (8, 2)
+    }
+    got = {r["num_samples"]: r["success_per_episode"] for r in again["rows"]}
+    assert 0 < sum(expected[8]) < n  # both outcomes among the rerun episodes
+    assert got == expected
 
 
 #: The committed 150-episode evals of the shipped Franka Obstacles learner (N = 64, 32, 16).
