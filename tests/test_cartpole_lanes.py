@@ -18,6 +18,7 @@ from l2o.costs.cartpole import CartpoleSwingupConfig, CartpoleSwingupCost  # noq
 from l2o.dynamics import cartpole_warp  # noqa: E402
 from l2o.dynamics.cartpole import CartpoleConfig, CartpoleDynamics  # noqa: E402
 from l2o.kernels import cartpole_lanes  # noqa: E402
+from l2o.kernels.lanes_rule import lanes_rule_matches  # noqa: E402
 
 H = 17
 
@@ -29,6 +30,13 @@ def _problem(b: int, n: int, seed: int = 0):
     state = torch.randn(b, 4, generator=g) * torch.tensor([2.0, 3.0, 4.0, 8.0])
     actions = 15.0 * torch.randn(b, n, H, 1, generator=g)
     return state, actions
+
+
+#: The lanes kernel runs only where this Warp's scalar max/min treat NaN as it does
+#: (:mod:`l2o.kernels.lanes_rule`); elsewhere the dynamics use the scalar kernel alone.
+pytestmark = pytest.mark.skipif(
+    not lanes_rule_matches(), reason="this Warp's scalar max/min differ from the lanes' rule"
+)
 
 
 @pytest.fixture
@@ -162,3 +170,30 @@ def test_vector_sin_and_cos_are_those_of_wp_sin_and_wp_cos():
     exact = args[finite].double()
     assert torch.allclose(sin[finite].double(), exact.sin(), atol=1e-7, rtol=0)
     assert torch.allclose(cos[finite].double(), exact.cos(), atol=1e-7, rtol=0)
+
+
+def test_probe_follows_the_lanes_rule_and_a_mismatch_falls_back(monkeypatch):
+    """The probe compares Warp's scalar max/min/clamp with the lanes' rule written out in
+    Python (here, on the pinned Warp, they agree); where it says no, the Cartpole model runs
+    its scalar kernel and gives the same floats."""
+    from l2o.kernels import lanes_rule
+
+    assert lanes_rule._lanes_max(float("nan"), 1.0) == 1.0  # NaN never wins
+    assert (
+        lanes_rule._lanes_min(-0.0, 0.0) == 0.0 and str(lanes_rule._lanes_min(-0.0, 0.0)) == "-0.0"
+    )
+    state, actions = _problem(3, 9)
+    dynamics, cost = CartpoleConfig(), CartpoleSwingupConfig()
+    want = cartpole_warp.rollout_cost(dynamics, cost, state, actions, True)
+    keys = []
+    launch = wp.launch
+
+    def spy(kernel, *args, **kwargs):
+        keys.append(kernel.key)
+        return launch(kernel, *args, **kwargs)
+
+    monkeypatch.setattr(wp, "launch", spy)
+    monkeypatch.setattr(cartpole_warp, "lanes_rule_matches", lambda: False)
+    got = cartpole_warp.rollout_cost(dynamics, cost, state, actions, True)
+    assert cartpole_lanes.rollout_cost_lanes_kernel.key not in keys
+    assert all(torch.equal(a, b) for a, b in zip(got, want, strict=True))

@@ -293,6 +293,10 @@ def test_lanes_kernel_is_bit_identical_to_the_scalar_kernel(n):
     """The CPU's 8-samples-per-thread kernel (costs without orientation) gives the scalar
     kernel's costs bit for bit, for sample counts around its lane count and split into
     uneven chunks, and close to the torch reference."""
+    from l2o.kernels.lanes_rule import lanes_rule_matches
+
+    if not lanes_rule_matches():
+        pytest.skip("this Warp's scalar max/min differ from the lanes' rule: no lanes kernel")
     from l2o.costs.franka import default_reacher_cost
 
     state, actions, context = _problem_of(n)

@@ -49,7 +49,8 @@ class CartpoleConfig:
     """On the CPU, run the Warp rollout with 8 samples per kernel thread in vector form
     (:mod:`l2o.kernels.cartpole_lanes`; Warp runs a CPU launch's threads one after the
     other in scalar code): the same costs and states bit for bit, one vector instruction
-    for 8 samples. False: one thread per sample, as on CUDA."""
+    for 8 samples. Used only where the installed Warp's scalar max and min treat NaN as the
+    lanes do (:mod:`l2o.kernels.lanes_rule`). False: one thread per sample, as on CUDA."""
 
     def __post_init__(self):
         # `not > 0` so that NaN fails too, when a config is built without l2o.config.build.

@@ -17,6 +17,7 @@ import torch
 import warp as wp
 
 from l2o._warp import init_warp
+from l2o.kernels.lanes_rule import lanes_rule_matches
 
 # Kernel parameter vector layout (one source: the dataclasses; this is just the packing).
 _PHYS = (
@@ -145,7 +146,7 @@ def rollout_cost(
         weights = _params(cost_config, _COST, device)
     ctype = dict(return_ctype=True)  # light-weight launch arguments, no wp.array objects
     kernel, dim, lanes_args = _rollout_cost_kernel, (b, n), []
-    if device.type == "cpu" and dynamics_config.cpu_lanes:
+    if device.type == "cpu" and dynamics_config.cpu_lanes and lanes_rule_matches():
         from l2o.kernels import cartpole_lanes
 
         # from one full group on, the last group's idle lanes cost less than the vector

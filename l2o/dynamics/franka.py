@@ -73,8 +73,9 @@ class FrankaConfig:
     serially on one core and releases the GIL while it runs); 0: the usable cores."""
     cpu_lanes: bool = True
     """On the CPU, roll out 8 samples per kernel thread in vector form where the kernel
-    has that form (costs of Franka terms without orientation, no states): the same floats,
-    one vector instruction for 8 samples."""
+    has that form (costs of Franka terms without orientation, no states) and the installed
+    Warp's scalar max and min treat NaN as the lanes do (:mod:`l2o.kernels.lanes_rule`):
+    the same floats, one vector instruction for 8 samples."""
     cpu_min_chunk: int = 256
     """Fewest (environment, sample) threads per chunk of a split CPU launch: smaller
     launches are split into fewer chunks (handing a chunk to a pool thread has a fixed
@@ -403,12 +404,20 @@ class FrankaDynamics(_FrankaBase):
         """
         import warp as wp
 
+        from l2o.kernels.lanes_rule import lanes_rule_matches
+
         b, n, h, _ = tensors[1].shape
         width = self._k.LANES
         # the lanes kernel rolls out whole groups of LANES samples at ~4x the scalar
         # kernel's speed per sample: from one full group on, the last group's unused lanes
-        # cost less than the vector form saves
-        lanes = self.config.cpu_lanes and flags == (True, False, False) and n >= width
+        # cost less than the vector form saves; and only where the installed Warp's scalar
+        # max/min treat NaN as the lanes do (else the lanes would not give its floats)
+        lanes = (
+            self.config.cpu_lanes
+            and flags == (True, False, False)
+            and n >= width
+            and lanes_rule_matches()
+        )
         chunks = self._chunks.get((b, n, lanes))
         if chunks is None:
             chunks = self._chunks[b, n, lanes] = self.cpu_chunks(b, n, width if lanes else 1)
