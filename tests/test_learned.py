@@ -541,3 +541,26 @@ def test_a_spec_without_a_head_name_builds_the_same_head(cls):
     rebuilt = UpdateNet(old)
     assert type(rebuilt) is type(net)
     assert list(rebuilt.state_dict()) == list(net.state_dict())
+
+
+def test_bfloat16_layers_only_at_inference():
+    """matmul_dtype bfloat16: under no_grad the new mean is the float32 one to bfloat16's
+    precision (not bit for bit), in the inputs' dtype; with gradients (training) the
+    float32 result exactly; a bad value is a one-line ConfigError naming the choices."""
+    b, m, h, a = 4, 6, 5, 2
+    mean, cov, costs = problem(b, m, h, a, seed=21)
+    samples = torch.randn(b, m, h, a, generator=torch.Generator().manual_seed(22))
+    torch.manual_seed(0)
+    rule = LearnedUpdate(LearnedConfig(hidden=64, dropout=0.0), m, h, a)
+    rule.eval()
+    with torch.no_grad():
+        exact = rule.update(mean, cov, costs, samples).mean
+        rule.config.matmul_dtype = "bfloat16"
+        low = rule.update(mean, cov, costs, samples).mean
+    assert low.dtype == exact.dtype == torch.float32
+    assert not torch.equal(low, exact)
+    scale = (exact - mean).abs().max()
+    assert (low - exact).abs().max() <= 0.05 * scale  # bfloat16: 8 bits of mantissa
+    assert torch.equal(rule.update(mean, cov, costs, samples).mean, exact)  # grad enabled
+    with pytest.raises(ConfigError, match="matmul_dtype.*float32.*bfloat16"):
+        build(LearnedConfig, {"matmul_dtype": "int8"})

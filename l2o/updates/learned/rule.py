@@ -11,7 +11,9 @@ import dataclasses
 import logging
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
+
+import torch
 
 from l2o import checkpoint as ckpt
 from l2o.config import ConfigError
@@ -150,6 +152,13 @@ class LearnedConfig:
     the inputs predict only in part shrinks its step toward zero; this dial lengthens it
     again. Not stored in checkpoints."""
 
+    matmul_dtype: Literal["float32", "bfloat16"] = "float32"
+    """At inference (no gradient taken): the dtype of the network's layers, through
+    ``torch.autocast``. "bfloat16" runs them several times faster on CPUs with AMX or
+    AVX-512 BF16 and on recent GPUs, and changes the new mean in its last bits (about
+    three significant digits of the layers' outputs); the rule's inputs and outputs stay
+    in their dtype. Training always computes in float32. Not stored in checkpoints."""
+
     correction: Correction = "free"
     """``learned_residual`` only: "free" lets the learned correction be any vector;
     "orthogonal" removes its component along MPPI's own step (in the loss's
@@ -265,7 +274,12 @@ class LearnedUpdate(UpdateRule):
             )
         else:
             mean_in, cov_in = mean, cov
-        new_mean, new_cov = self.net.from_candidates(mean_in, cov_in, costs, samples)
+        if self.config.matmul_dtype == "bfloat16" and not torch.is_grad_enabled():
+            with torch.autocast(mean_in.device.type, dtype=torch.bfloat16):
+                new_mean, new_cov = self.net.from_candidates(mean_in, cov_in, costs, samples)
+            new_mean, new_cov = new_mean.to(mean_in.dtype), new_cov.to(mean_in.dtype)
+        else:
+            new_mean, new_cov = self.net.from_candidates(mean_in, cov_in, costs, samples)
         scale = self.config.step_scale
         if scale != 1.0:
             new_mean = mean_in + scale * (new_mean - mean_in)
