@@ -8,8 +8,8 @@ is the update). This module holds what those stages exchange -- :class:`Distribu
 :class:`StepResult` out -- and the pure tensor rules among them: which candidate is the
 "best" (:func:`best_index`) and how a new episode's rows are reset (:func:`reset_rows`),
 and the small helpers that keep the step's CPU ops few (:func:`constant`, :func:`isfinite`,
-:func:`row_index`, :func:`uniform_bounds`): at a small N each op's dispatch costs more than
-its arithmetic.
+:func:`nonfinite`, :func:`row_index`, :func:`uniform_bounds`): at a small N each op's
+dispatch costs more than its arithmetic.
 
 Shapes: B environments, N samples, N' candidates (N plus the optional shifted mean and
 previous best, :attr:`MPCConfig.num_candidates <l2o.controller.MPCConfig.num_candidates>`),
@@ -117,6 +117,15 @@ def isfinite(x: torch.Tensor) -> torch.Tensor:
     if not isinstance(zero, torch.Tensor):
         return torch.isfinite(x)
     return torch.mul(x, zero) == zero
+
+
+def nonfinite(x: torch.Tensor) -> torch.Tensor:
+    """``~torch.isfinite(x)``, any shape, as :func:`isfinite` computes it (``x * 0 != 0`` on
+    the CPU): the mask of what fails, with no negation op."""
+    zero = constant(0.0, x)
+    if not isinstance(zero, torch.Tensor):
+        return ~torch.isfinite(x)
+    return torch.mul(x, zero) != zero
 
 
 #: (low, high, their in-place versions, the result) of the last :func:`uniform_bounds`

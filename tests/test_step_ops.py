@@ -19,6 +19,7 @@ from l2o.mpc_step import (
     constant,
     finite_argmin,
     isfinite,
+    nonfinite,
     row_index,
     uniform_bounds,
 )
@@ -193,6 +194,7 @@ def test_isfinite_and_finite_rows_match_torch(dtype):
         x[0, 0, 0] = torch.finfo(dtype).max  # finite, and a sum of such would overflow
         x[1] = torch.finfo(dtype).tiny / 4  # subnormal
         assert same(isfinite(x), torch.isfinite(x))
+        assert same(nonfinite(x), ~torch.isfinite(x))
         ref = torch.isfinite(x).flatten(1).all(-1) & torch.isfinite(y).flatten(1).all(-1)
         assert same(_nonfinite_rows(x, y), ~ref)
     y1 = y[:, :1]  # another shape: the previous expression itself

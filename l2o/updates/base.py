@@ -24,7 +24,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from l2o.component import Component
-from l2o.mpc_step import constant, isfinite
+from l2o.mpc_step import constant, nonfinite
 
 
 def _nonfinite_rows(mean: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
@@ -143,9 +143,9 @@ class UpdateRule(Component, TensorDictModuleBase):
         else:
             inf, zero = constant(torch.inf, costs), constant(0.0, costs)
             # the masks of what fails rather than of what holds: no negation is needed
-            nonfinite = ~isfinite(costs) if isinstance(zero, float) else costs * zero != zero
-            none_finite = nonfinite.all(dim=-1)  # (B,)
-            safe_costs = torch.where(nonfinite, inf, costs)
+            failing = nonfinite(costs)
+            none_finite = failing.all(dim=-1)  # (B,)
+            safe_costs = torch.where(failing, inf, costs)
             # An env without a finite sample gets zero costs so the rule's maths stays
             # finite; its result is discarded below.
             safe_costs = torch.where(none_finite[:, None], zero, safe_costs)

@@ -94,10 +94,11 @@ class OpenPage:
         self._profile = tempfile.TemporaryDirectory()
         cmd = _command(url, size, f"--user-data-dir={self._profile.name}")
         cmd = [*unprivileged(), *cmd]
-        # Its own process session, as a browser started from a desktop is: closing ends its helper
-        # processes with it, and its CPU is counted by process group. A process session is its own
-        # scheduler autogroup (where the kernel groups by session), which shares the CPU
-        # with the others as a whole, so the niceness is the autogroup's too.
+        # Started by setsid, as a browser started from a desktop is:
+        # closing ends its helper processes with it, and its CPU is counted by process
+        # group. A setsid group is its own scheduler autogroup (where the kernel groups
+        # them), which shares the CPU with the others as a whole, so the niceness is the
+        # autogroup's too.
         self.proc = subprocess.Popen(
             cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
         )
