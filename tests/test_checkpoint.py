@@ -10,6 +10,7 @@ import torch
 from l2o import checkpoint as ckpt
 from l2o.api import build_controller
 from l2o.config import ConfigError
+from l2o.eval.provenance import numerics_key
 from l2o.samplers.learned import LearnedSampler, load_samples, save_samples
 from l2o.updates.learned import (
     LearnedConfig,
@@ -103,16 +104,28 @@ def test_load_refuses_another_kind_a_newer_version_and_a_missing_file(tmp_path):
         ckpt.read(tmp_path / "junk.pt", "update.checkpoint")
 
 
+#: The machine the old update checkpoint's outputs were computed on (``numerics_key``).
+FIXTURE_NUMERICS = "GenuineIntel AVX512 torch 2.13.0+cpu"
+
+
 def test_old_update_checkpoint_loads_bit_identically():
     """A file written by the rule module before l2o.checkpoint (stored with the outputs
-    that code computed on fixed inputs) loads and reproduces them exactly."""
+    that code computed on fixed inputs) loads the same weights and reproduces the outputs:
+    exactly on the machine they were computed on, to float rounding where torch's BLAS
+    runs other kernels (another CPU vendor; l2o.eval.provenance's docstring)."""
     path = FIXTURES / "learned_update_v0.pt"
-    assert torch.load(path, weights_only=True)["format"] == "l2o-learned-update/1"
+    old = torch.load(path, weights_only=True)
+    assert old["format"] == "l2o-learned-update/1"
     rule = LearnedUpdate(LearnedConfig(checkpoint=str(path)), 4, 3, 1)
+    for name, tensor in rule.net.state_dict().items():
+        assert torch.equal(tensor, old["model"][name]), name
     io = torch.load(FIXTURES / "learned_update_v0_io.pt", weights_only=True)
     with torch.no_grad():
         new_mean, _ = rule.net.from_candidates(io["mean"], io["cov"], io["costs"], io["candidates"])
-    assert torch.equal(new_mean, io["new_mean"])
+    if numerics_key() == FIXTURE_NUMERICS:
+        assert torch.equal(new_mean, io["new_mean"])
+    else:
+        torch.testing.assert_close(new_mean, io["new_mean"], rtol=1e-5, atol=1e-6)
     assert load_checkpoint(path)["iteration"] == 3
 
 

@@ -20,12 +20,16 @@ refactor that is meant to change nothing must leave every figure here identical 
 machine. Floats are compared exactly: JSON stores each float32 value as its float64
 ``repr``, which round-trips without loss.
 
-The values depend on the machine (CPU instruction set, torch build): they were recorded on
-the machine named in each file's ``recorded_on``; on another one, regenerate them first
-(from an unchanged checkout) and compare the refactor against those.
+The MPPI figures use no matrix products: they are the same on every x86-64 CPU tested
+(Intel Xeon and AMD EPYC) and have one file each. The DAgger run's go through torch's BLAS
+(MKL), whose kernels, and so whose last bits, depend on the CPU vendor and instruction set
+(``l2o.eval.provenance.numerics_key``): it has one file per key,
+``cartpole_dagger-<key>.json``, and on a machine whose key has no file the test skips and
+says how to record one (from an unchanged checkout, then compare the refactor against it).
+Each file names the machine it was recorded on (``recorded_on``) and its key.
 
 Regenerate: ``L2O_REGENERATE_GOLDEN=1 python -m pytest tests/test_golden.py`` writes the
-files instead of comparing, and every test then fails saying so, so that a regeneration
+files (the DAgger run's for this machine's key) instead of comparing, and every test then fails saying so, so that a regeneration
 never passes silently. A change of these figures is a change of behaviour: make it only on
 purpose, and document it (what changed, why, and the new figures) in the commit message.
 
@@ -44,6 +48,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -54,6 +59,7 @@ import yaml
 from tensordict import TensorDict
 
 from l2o.api import build_controller, experiment_config, load_config, make_task, merge
+from l2o.eval.provenance import numerics_key
 
 pytestmark = pytest.mark.slow
 
@@ -177,20 +183,37 @@ def differences(expected, actual, path: str = "") -> list[str]:
     return []
 
 
-def check_golden(name: str, pinned: dict, commands: list[str]) -> None:
+def key_slug(key: str) -> str:
+    """A numerics key as part of a file name: ``GenuineIntel-AVX512-torch-2.13.0-cpu``."""
+    return re.sub(r"[^A-Za-z0-9.]+", "-", key).strip("-")
+
+
+def check_golden(name: str, pinned: dict, commands: list[str], per_numerics: bool = False):
     """Compare ``pinned`` with ``tests/golden/<name>.json`` exactly (or write it when
-    regenerating, and fail so that a regeneration never passes)."""
-    path = GOLDEN_DIR / f"{name}.json"
+    regenerating, and fail so that a regeneration never passes). With ``per_numerics``
+    the file is ``<name>-<this machine's numerics key>.json``, and the test skips where
+    none is recorded for the key."""
+    key = numerics_key()
+    path = GOLDEN_DIR / (f"{name}-{key_slug(key)}.json" if per_numerics else f"{name}.json")
     # Through JSON both ways, so ints, floats and bools compare as they are stored.
     pinned = json.loads(json.dumps(pinned))
     if REGENERATE:
         GOLDEN_DIR.mkdir(exist_ok=True)
-        record = {"recorded_on": machine(), "commands": commands, "pinned": pinned}
-        path.write_text(json.dumps(record, indent=1) + "\n")
+        record = {"recorded_on": machine(), "numerics": key, "commands": commands}
+        path.write_text(json.dumps({**record, "pinned": pinned}, indent=1) + "\n")
         pytest.fail(f"L2O_REGENERATE_GOLDEN=1: regenerated {path}; rerun without it to compare")
+    if per_numerics and not path.is_file():
+        recorded = sorted(p.name for p in GOLDEN_DIR.glob(f"{name}-*.json"))
+        pytest.skip(
+            f"no {name} golden for this machine's numerics ({key}; recorded: "
+            f"{', '.join(recorded) or 'none'}): record one from an unchanged checkout with "
+            "L2O_REGENERATE_GOLDEN=1"
+        )
     if not path.is_file():
         pytest.fail(f"{path} is missing; write it with L2O_REGENERATE_GOLDEN=1")
     golden = json.loads(path.read_text())
+    if per_numerics:
+        assert golden["numerics"] == key, f"{path.name} was recorded for {golden['numerics']}"
     found = differences(golden["pinned"], pinned)
     if found:
         shown = "\n  ".join(found[:20]) + (
@@ -299,4 +322,5 @@ def test_cartpole_tiny_dagger(tmp_path):
         "episode_cost": floats(run["episode_cost"]),
         "first_actions": floats(run["action"][:, :FIRST_STEPS]),
     }
-    check_golden("cartpole_dagger", pinned, [shown(train, tmp_path), shown(evaluate, tmp_path)])
+    commands = [shown(train, tmp_path), shown(evaluate, tmp_path)]
+    check_golden("cartpole_dagger", pinned, commands, per_numerics=True)

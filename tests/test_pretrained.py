@@ -14,6 +14,7 @@ from l2o import pretrained
 from l2o.api import build_controller
 from l2o.cli import main
 from l2o.config import ConfigError
+from l2o.eval.provenance import numerics_key
 from l2o.updates.learned import NetSpec, UpdateNet, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,6 +53,36 @@ def _torch_run(root: Path) -> Path:
         samples[m] = {"config": {"update": {"name": "learned", "checkpoint": f"M{m}/final.pt"}}}
     (root / "learned.yaml").write_text(yaml.safe_dump({"samples": samples}))
     return root
+
+
+def recorded_numerics(results: dict) -> str:
+    """The numerics key (``l2o.eval.provenance.numerics_key``) of the machine an eval ran
+    on: its provenance's, or for an eval written before the key was recorded, the key of
+    the Intel Xeon (AVX-512) machine the committed evals ran on, checked by its CPU name."""
+    prov = results["provenance"]
+    if "numerics" in prov:
+        return prov["numerics"]
+    assert prov["cpu"].startswith("Intel(R) Xeon(R)"), prov["cpu"]
+    return f"GenuineIntel AVX512 torch {prov['packages']['torch']}"
+
+
+def assert_same_flags(got: dict, expected: dict, results: dict) -> None:
+    """``got`` and ``expected`` (``{num_samples: per-episode flags}``) are the same flag for
+    flag where this machine's numerics are those the committed eval ran with; elsewhere
+    (another CPU vendor: torch's BLAS rounds differently, and a marginal learner's closed
+    loop turns that into other episodes) the same counts up to chance: McNemar's exact
+    test on the episodes that differ keeps p >= 0.01 at every sample count."""
+    if numerics_key() == recorded_numerics(results):
+        assert got == expected
+        return
+    from scipy.stats import binomtest
+
+    assert got.keys() == expected.keys()
+    for m, flags in expected.items():
+        lost = sum(e and not g for e, g in zip(flags, got[m]))
+        won = sum(g and not e for e, g in zip(flags, got[m]))
+        p = binomtest(lost, lost + won).pvalue if lost + won else 1.0
+        assert p >= 0.01, f"M={m}: {sum(got[m])} vs {sum(flags)} solved, McNemar p = {p:.2g}"
 
 
 def test_safetensors_holds_the_same_tensors_and_metadata(tmp_path):
@@ -189,7 +220,7 @@ def test_the_reacher_learners_are_the_presets_networks():
 
 def test_pretrained_reproduces_the_committed_per_episode_flags(tmp_path):
     """The committed 150-episode eval's learner rows, rerun from the shipped files, flag for
-    flag. All 150 episodes run as one batch, as committed: the first 6 alone, as a batch of
+    flag (on another CPU vendor, up to chance: :func:`assert_same_flags`). All 150 episodes run as one batch, as committed: the first 6 alone, as a batch of
     6, ended differently in two 2-sample episodes."""
     committed = json.loads(RESULTS.read_text())
     out = tmp_path / "again"
@@ -204,12 +235,12 @@ def test_pretrained_reproduces_the_committed_per_episode_flags(tmp_path):
         if r["method"] == "l2o"
     }
     got = {r["num_samples"]: r["success_per_episode"] for r in again["rows"]}
-    assert got == expected
+    assert_same_flags(got, expected, committed)
 
 
 def test_pretrained_reacher_reproduces_the_committed_flags_of_its_first_episodes(tmp_path):
     """The shipped Franka Reacher learners at 8 and 2 samples, rerun on the first 16 of the
-    committed eval's 150 test episodes, flag for flag (with some of them solved, so the
+    committed eval's 150 test episodes, flag for flag (or up to chance, as above; with some of them solved, so the
     check sees both outcomes)."""
     committed = json.loads(REACHER_RESULTS.read_text())
     n = 16
@@ -225,7 +256,7 @@ def test_pretrained_reacher_reproduces_the_committed_flags_of_its_first_episodes
     }
     got = {r["num_samples"]: r["success_per_episode"] for r in again["rows"]}
     assert 0 < sum(expected[8]) < n  # both outcomes among the rerun episodes
-    assert got == expected
+    assert_same_flags(got, expected, committed)
 
 
 #: The committed 150-episode evals of the shipped Franka Obstacles learner (N = 64, 32, 16).

@@ -6,13 +6,22 @@
      "python": "3.12.3", "packages": {"torch": "2.7.1+cpu", "warp-lang": "1.8.0",
      "tensordict": "0.10.0", "torchrl": "0.10.0", ...},
      "device": "cpu", "gpu": None, "cpu": "AMD EPYC 7B13", "threads": 1,
-     "cores": 2, "platform": "Linux-6.8...-x86_64", "date": "2026-12-16T15:50:04Z"}
+     "cores": 2, "platform": "Linux-6.8...-x86_64", "date": "2026-12-16T15:50:04Z",
+     "numerics": "AuthenticAMD AVX512 torch 2.13.0+cpu"}
 
 ``git_commit`` is the commit of the checkout l2o was imported from (None for an installed
 wheel or without git); ``git_dirty`` whether that checkout had uncommitted changes to
 tracked files (a figure from a dirty tree is not reproducible from the commit alone).
 The per-row ``config`` entries of ``eval.json`` hold the resolved config each row ran with;
 this dict holds what those configs do not: the code and the machine.
+
+``numerics`` (:func:`numerics_key`) names what decides a CPU run's last bits beyond the
+code: torch's build and the kernels it and its BLAS pick for the CPU. MKL, torch's BLAS,
+picks its matrix-product kernels by CPU vendor as well as instruction set (on an AMD EPYC
+it runs the same kernels whatever ``MKL_CBWR`` asks for, and they round differently from
+those it runs on an Intel Xeon), and a closed loop amplifies a last-bit difference into a
+different episode. Runs with the same key reproduce bit for bit; runs with different keys
+agree to float rounding step by step and statistically over episodes.
 """
 
 from __future__ import annotations
@@ -25,7 +34,15 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PACKAGES", "cpu_model", "git_commit", "package_versions", "provenance"]
+__all__ = [
+    "PACKAGES",
+    "cpu_model",
+    "cpu_vendor",
+    "git_commit",
+    "numerics_key",
+    "package_versions",
+    "provenance",
+]
 
 #: Distributions whose versions change results: the tensor, environment and kernel stacks.
 PACKAGES = ("torch", "warp-lang", "tensordict", "torchrl", "numpy", "scipy", "mujoco")
@@ -79,6 +96,27 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def cpu_vendor() -> str:
+    """The CPU's vendor id (``GenuineIntel``, ``AuthenticAMD``; ``/proc/cpuinfo``), else
+    the architecture."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("vendor_id"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.machine()
+
+
+def numerics_key() -> str:
+    """What a CPU run's floats depend on beyond the code (module docstring), e.g.
+    ``"GenuineIntel AVX512 torch 2.13.0+cpu"``: the CPU vendor, the instruction set torch's
+    kernels use (``torch.backends.cpu.get_cpu_capability()``) and torch's version."""
+    import torch
+
+    return f"{cpu_vendor()} {torch.backends.cpu.get_cpu_capability()} torch {torch.__version__}"
+
+
 def _cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -114,4 +152,5 @@ def provenance(device: str = "cpu") -> dict[str, Any]:
         "cores": _cores(),
         "platform": platform.platform(),
         "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "numerics": numerics_key(),
     }
