@@ -23,6 +23,22 @@ ROOT = Path(__file__).resolve().parents[1]
 TINY = ["eval", "cartpole", "--samples", "2", "--episodes", "3", "--no-progress"]
 
 
+def test_the_numerics_key_names_vendor_instruction_set_and_torch():
+    """The key that decides a CPU run's last bits: /proc/cpuinfo's vendor id, torch's CPU
+    capability and torch's version, recorded in every provenance."""
+    key = prov.numerics_key()
+    capability = torch.backends.cpu.get_cpu_capability()
+    assert key == f"{prov.cpu_vendor()} {capability} torch {torch.__version__}"
+    if Path("/proc/cpuinfo").is_file():
+        vendors = {
+            line.split(":", 1)[1].strip()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("vendor_id")
+        }
+        assert vendors in ({prov.cpu_vendor()}, set())
+    assert prov.provenance("cpu")["numerics"] == key
+
+
 def test_provenance_names_the_code_and_the_machine():
     record = prov.provenance("cpu")
     assert record["l2o"] == __version__

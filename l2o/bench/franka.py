@@ -64,6 +64,8 @@ def add_arguments(p) -> None:
                    help="the Warp model's cpu_threads (chunks of a CPU launch run concurrently; "
                    "0: the usable cores, 1: one launch)")  # fmt: skip
     p.add_argument("--out", help="write the results as JSON here")
+    p.add_argument("--table", metavar="RESULTS",
+                   help="print the Markdown table of an --out file and exit")  # fmt: skip
     from l2o.bench.franka_gpu import add_gpu_arguments
 
     add_gpu_arguments(p)
@@ -280,16 +282,25 @@ def _model(backend: str, rollout: str = "serial"):
 
 
 def _machine(device: torch.device) -> str:
-    import torch
-
-    if device.type == "cuda":
-        return f"{torch.cuda.get_device_name(device)}, {platform.processor() or platform.machine()}"
+    """The GPU (on CUDA), then the CPU's model, architecture and CPU count."""
     import os
 
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs"
+    import torch
+
+    from l2o.eval.provenance import cpu_model
+
+    cpu = f"{cpu_model()} ({platform.machine()}), {os.cpu_count()} CPUs"
+    if device.type == "cuda":
+        return f"{torch.cuda.get_device_name(device)}, {cpu}"
+    return cpu
 
 
 def run(args) -> int:
+    if args.table:
+        from l2o.bench.franka_table import markdown_table, read
+
+        print(markdown_table(read(args.table)), end="")
+        return 0
     import torch
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")

@@ -129,8 +129,11 @@ def used_values(cfg: ExperimentConfig | ResolvedExperiment, task) -> dict[str, A
 
 
 def machine_description() -> str:
-    """One line naming the machine, for results tables."""
-    cpu = platform.processor() or platform.machine()
+    """One line naming the machine, for results tables: the CPU's model, architecture,
+    cores, GPU, torch and OS."""
+    from l2o.eval.provenance import cpu_model
+
+    cpu = f"{cpu_model()}, {platform.machine()}"
     try:
         import os
 
@@ -138,10 +141,7 @@ def machine_description() -> str:
     except (AttributeError, OSError):
         cores = torch.get_num_threads()
     gpu = f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""
-    return (
-        f"{platform.node()} ({cpu}, {cores} cores{gpu}, torch {torch.__version__}, "
-        f"{platform.system()})"
-    )
+    return f"{cpu} ({cores} cores{gpu}, torch {torch.__version__}, {platform.system()})"
 
 
 def _method_samples(method: str, eval_cfg: EvalConfig) -> list[int]:

@@ -74,10 +74,14 @@ def provenance(results: dict[str, Any]) -> str:
     modified = (
         " (modified: " + ", ".join(f"{k}={v}" for k, v in changed.items()) + ")" if changed else ""
     )
+    machine = results.get("machine", "?")
+    cpu = (results.get("provenance") or {}).get("cpu")
+    if cpu and cpu not in machine:  # files written before the machine line named the CPU
+        machine = f"{machine}, CPU {cpu}"
     return (
         f"Task `{results['task_version']}`{modified}, {results['split']} seed {results['seed']}, "
         f"{results['rows'][0]['episodes'] if results['rows'] else 0} episodes per cell. "
-        f"Command: `{results.get('command', '')}`. Machine: {results.get('machine', '?')}. "
+        f"Command: `{results.get('command', '')}`. Machine: {machine}. "
         f"Date: {results.get('date', '?')}."
     )
 

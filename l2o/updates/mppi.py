@@ -67,6 +67,19 @@ def softmax_weights(
     return torch.softmax(torch.where(overflow, shifted, logits), dim=-1)
 
 
+_FUSED: list = []
+
+
+def _fused_sum():
+    """The process's :class:`~l2o.kernels.weighted_sum_warp.WeightedSum`, made on first use
+    (imported then: Warp's start-up stays out of ``import l2o``)."""
+    if not _FUSED:
+        from l2o.kernels.weighted_sum_warp import WeightedSum
+
+        _FUSED.append(WeightedSum())
+    return _FUSED[0]
+
+
 #: ``MPPIUpdate._work_rows`` when every row of the work buffer may hold non-zeros.
 _ALL_ROWS = torch.empty(0, dtype=torch.long)
 
@@ -175,7 +188,12 @@ class MPPIUpdate(UpdateRule):
         w = w.view(*w.shape, 1, 1)  # one view where indexing with None takes two
         # A zero-weight sample (non-finite cost) may hold NaN controls, and 0 * NaN is NaN.
         used = w != constant(0.0, w)  # NaN weights still reach the result (and are flagged)
-        weighted_mean = self._masked_product(w, samples, used).sum(1)
+        flat = w.view(w.shape[:2])
+        if samples.is_cpu and _fused_sum().fits(flat, samples):
+            # one pass over the candidates, torch's floats (l2o.kernels.weighted_sum_warp)
+            weighted_mean = _fused_sum()(flat, samples)
+        else:
+            weighted_mean = self._masked_product(w, samples, used).sum(1)
         gamma = self.config.step_size
         # on the CPU 1 * x is x bit for bit (a NaN's payload included), so a unit step skips
         # that product; CUDA's product returns a canonical NaN, so it keeps it
