@@ -22,3 +22,16 @@ def init_warp():
             wp.config.log_level = wp.LOG_ERROR
     wp.init()
     return wp
+
+
+def repoint(cmd, ptrs: list[int], positions, tensors) -> None:
+    """Point a recorded launch (``wp.launch(..., record_cmd=True)``) at ``tensors``: the
+    argument at each of ``positions`` is replaced only where its tensor's address differs
+    from the one in ``ptrs`` (updated), since building a descriptor costs more than the
+    comparison."""
+    import warp as wp
+
+    for i, (position, t) in enumerate(zip(positions, tensors, strict=True)):
+        if ptrs[i] != t.data_ptr():
+            cmd.set_param_at_index_from_ctype(position, wp.from_torch(t, return_ctype=True))
+            ptrs[i] = t.data_ptr()

@@ -14,6 +14,7 @@ import shlex
 from pathlib import Path
 
 import pytest
+from doc_tables import marked_tables
 
 from l2o.bench.franka_table import read
 from l2o.cli import main
@@ -33,19 +34,8 @@ def _section() -> list[str]:
 
 
 def _tables() -> list[tuple[str | None, list[str]]]:
-    """(marking command or None, table lines) of every table in that part."""
-    lines, out, i = _section(), [], 0
-    while i < len(lines):
-        if not lines[i].startswith("|"):
-            i += 1
-            continue
-        j = i
-        while j < len(lines) and lines[j].startswith("|"):
-            j += 1
-        mark = MARK.match(lines[i - 1]) if i > 0 else None
-        out.append((mark.group(1) if mark else None, lines[i:j]))
-        i = j
-    return out
+    """(marking command or None, table lines) of every table in the that part."""
+    return marked_tables(_section(), MARK)
 
 
 def test_every_franka_cpu_table_is_marked_and_reads_a_committed_file():

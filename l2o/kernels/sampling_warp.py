@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 import warp as wp
 
-from l2o._warp import init_warp
+from l2o._warp import init_warp, repoint
 
 init_warp()  # one quiet initialisation, shared by every kernel module
 
@@ -168,9 +168,6 @@ class Sampler:
             for i, copy in enumerate(staged):
                 if copy is not None:
                     arrays[i] = copy.copy_(arrays[i])
-            for i, (position, t) in enumerate(zip((0, 1, 2, 7), arrays, strict=True)):
-                if ptrs[i] != t.data_ptr():
-                    cmd.set_param_at_index_from_ctype(position, wp.from_torch(t, return_ctype=True))
-                    ptrs[i] = t.data_ptr()
+            repoint(cmd, ptrs, (0, 1, 2, 7), arrays)
         cmd.launch()
         return out

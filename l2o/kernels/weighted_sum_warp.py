@@ -19,7 +19,7 @@ import logging
 import torch
 import warp as wp
 
-from l2o._warp import init_warp
+from l2o._warp import init_warp, repoint
 
 init_warp()  # one quiet initialisation, shared by every kernel module
 
@@ -180,13 +180,11 @@ class WeightedSum:
         self._vec = _vector_width()
 
     def fits(self, w: torch.Tensor, samples: torch.Tensor) -> bool:
-        """Whether the kernel computes this sum as torch would, and faster: ``w`` (B, N) and
-        ``samples`` (B, N, ...) contiguous float32 CPU tensors of at least
+        """Whether the kernel computes this sum as torch would, and faster: ``w`` (B, N) or
+        (B, N, 1, ...) and ``samples`` (B, N, ...) contiguous float32 CPU tensors of at least
         :data:`MIN_FLOATS` floats, no gradient, one torch thread, and a shape whose order
         matched torch's on a probe."""
         if samples.numel() < MIN_FLOATS or self._vec is None or samples.dim() < 3:
-            return False
-        if w.dim() != 2:
             return False
         if not (samples.is_cpu and w.is_cpu) or torch.get_num_threads() != 1:
             return False
@@ -197,7 +195,9 @@ class WeightedSum:
         if torch.is_grad_enabled() and (w.requires_grad or samples.requires_grad):
             return False
         n, k = samples.shape[1], samples[0, 0].numel()
-        if not self._vec <= k <= MAX_COLUMNS or w.shape != samples.shape[:2]:
+        if not self._vec <= k <= MAX_COLUMNS or w.shape[:2] != samples.shape[:2]:
+            return False
+        if w.numel() != samples.shape[0] * n:  # (B, N) or (B, N, 1, ...)
             return False
         ok = self._checked.get((n, k))
         if ok is None:
@@ -217,10 +217,10 @@ class WeightedSum:
         return same
 
     def __call__(self, w: torch.Tensor, samples: torch.Tensor) -> torch.Tensor:
-        """``sum_n where(w != 0, w U, 0)``: ``w`` (B, N), ``samples`` (B, N, *rest), as
-        :meth:`fits` takes them; returns (B, *rest)."""
-        b, n = w.shape
-        out = self._run(w, samples.view(b, n, -1))
+        """``sum_n where(w != 0, w U, 0)``: ``w`` (B, N) or (B, N, 1, ...), ``samples``
+        (B, N, *rest), as :meth:`fits` takes them; returns (B, *rest)."""
+        b, n = samples.shape[:2]
+        out = self._run(w.view(b, n), samples.view(b, n, -1))
         return out.view(b, *samples.shape[2:])
 
     def _run(self, w: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
@@ -240,9 +240,6 @@ class WeightedSum:
             self._launches[key] = (cmd, [t.data_ptr() for t in arrays])
         else:
             cmd, ptrs = entry
-            for i, (position, t) in enumerate(zip((0, 1, 3), arrays, strict=True)):
-                if ptrs[i] != t.data_ptr():
-                    cmd.set_param_at_index_from_ctype(position, wp.from_torch(t, return_ctype=True))
-                    ptrs[i] = t.data_ptr()
+            repoint(cmd, ptrs, (0, 1, 3), arrays)
         cmd.launch()
         return out

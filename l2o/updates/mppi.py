@@ -188,10 +188,9 @@ class MPPIUpdate(UpdateRule):
         w = w.view(*w.shape, 1, 1)  # one view where indexing with None takes two
         # A zero-weight sample (non-finite cost) may hold NaN controls, and 0 * NaN is NaN.
         used = w != constant(0.0, w)  # NaN weights still reach the result (and are flagged)
-        flat = w.view(w.shape[:2])
-        if samples.is_cpu and _fused_sum().fits(flat, samples):
+        if samples.is_cpu and _fused_sum().fits(w, samples):
             # one pass over the candidates, torch's floats (l2o.kernels.weighted_sum_warp)
-            weighted_mean = _fused_sum()(flat, samples)
+            weighted_mean = _fused_sum()(w, samples)
         else:
             weighted_mean = self._masked_product(w, samples, used).sum(1)
         gamma = self.config.step_size
