@@ -288,11 +288,11 @@ def test_split_cpu_launch_in_a_forked_child(problem):
     assert torch.equal(torch.tensor(queue.get()), want)
 
 
-@pytest.mark.parametrize("n", [24, 64, 65, 71])
+@pytest.mark.parametrize("n", [1, 4, 7, 24, 64, 65, 71])
 def test_lanes_kernel_is_bit_identical_to_the_scalar_kernel(n):
     """The CPU's 8-samples-per-thread kernel (costs without orientation) gives the scalar
-    kernel's costs bit for bit, for sample counts around its lane count and split into
-    uneven chunks, and close to the torch reference."""
+    kernel's costs bit for bit, for sample counts around its lane count (fewer than one
+    group included) and split into uneven chunks, and close to the torch reference."""
     from l2o.kernels.lanes_rule import lanes_rule_matches
 
     if not lanes_rule_matches():
@@ -306,8 +306,8 @@ def test_lanes_kernel_is_bit_identical_to_the_scalar_kernel(n):
     want = scalar.rollout_cost(state, acts, cost, context)
     for threads in (1, 3):
         lanes = FrankaDynamics(FrankaConfig(cpu_threads=threads, cpu_min_chunk=1))
-        if threads > 1:  # chunk bounds at whole groups of samples
-            assert [lo % 8 for lo, _ in lanes.cpu_chunks(B, n, 8)] == [0] * threads
+        chunks = lanes.cpu_chunks(B, n, 8)  # bounds at whole groups of samples
+        assert [lo % 8 for lo, _ in chunks] == [0] * min(threads, -(-n // 8))
         for _ in range(2):  # recorded, then replayed
             assert torch.equal(lanes.rollout_cost(state, acts, cost, context), want)
         assert any(key[-1] for key in lanes._launches)  # the lanes kernel ran

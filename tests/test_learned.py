@@ -564,3 +564,31 @@ def test_bfloat16_layers_only_at_inference():
     assert torch.equal(rule.update(mean, cov, costs, samples).mean, exact)  # grad enabled
     with pytest.raises(ConfigError, match="matmul_dtype.*float32.*bfloat16"):
         build(LearnedConfig, {"matmul_dtype": "int8"})
+
+
+def test_bfloat16_layers_are_cast_once_and_again_after_the_weights_change():
+    """The bfloat16 copy of the layers gives autocast's floats bit for bit, is reused while
+    the weights stay, and is made again once a weight changes in place (a training step)."""
+    b, m, h, a = 5, 6, 5, 2
+    mean, cov, costs = problem(b, m, h, a, seed=23)
+    samples = torch.randn(b, m, h, a, generator=torch.Generator().manual_seed(24))
+    torch.manual_seed(1)
+    rule = LearnedUpdate(LearnedConfig(hidden=64, dropout=0.0, matmul_dtype="bfloat16"), m, h, a)
+    rule.eval()
+
+    def autocast_mean():
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            return rule.net.from_candidates(mean, cov, costs, samples)[0].float()
+
+    with torch.no_grad():
+        first = rule.update(mean, cov, costs, samples).mean
+        assert torch.equal(first, autocast_mean())
+        cast = rule.net._cast_mlp[1]
+        assert torch.equal(rule.update(mean, cov, costs, samples).mean, first)
+        assert rule.net._cast_mlp[1] is cast  # reused
+        rule.net.mlp[-1].bias.add_(0.5)
+        moved = rule.update(mean, cov, costs, samples).mean
+        assert rule.net._cast_mlp[1] is not cast
+        assert not torch.equal(moved, first)
+        assert torch.equal(moved, autocast_mean())
+    assert rule.net.mlp[0].weight.dtype == torch.float32  # the float32 layers are back

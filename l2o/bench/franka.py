@@ -49,10 +49,15 @@ def add_arguments(p) -> None:
     p.add_argument("--horizon", type=int, default=30, help="H")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
     p.add_argument("--mode", default="auto",
-                   choices=["auto", "controller", "kernel", "rollout", "graph", "learned", "split"],
+                   choices=["auto", "controller", "kernel", "rollout", "graph", "learned", "split",
+                            "learned_cost"],
                    help="whole controller step, a minimal torch MPPI step (no "
                    "tensordict), the rollout alone, or the controller step as one CUDA graph; "
-                   "learned and split: see l2o.bench.franka_gpu")  # fmt: skip
+                   "learned and split: see l2o.bench.franka_gpu; learned_cost: the shipped "
+                   "learner against tuned MPPI at N and 2N, l2o.bench.learned_cost")  # fmt: skip
+    p.add_argument("--task", default="franka_reacher",
+                   choices=["franka_reacher", "franka_obstacles"],
+                   help="learned_cost mode: whose shipped learners and tuned MPPI")  # fmt: skip
     p.add_argument("--reps", type=int, default=20, help="timed steps per cell")
     p.add_argument("--warmup", type=int, default=3, help="untimed steps per cell")
     p.add_argument("--peer-max", type=int, default=4096,
@@ -331,6 +336,10 @@ def run(args) -> int:
             logger.error("--mode graph needs a CUDA device (--device cuda), got %s", device)
             return 1
         return _finish(args, mode, device, run_graph(args, device, samples, batches))
+    if mode == "learned_cost":
+        from l2o.bench.learned_cost import run_learned_cost
+
+        return _finish(args, mode, device, run_learned_cost(args, device, samples, batches))
     if mode in ("learned", "split"):
         from l2o.bench.franka_gpu import run_learned, run_split
 

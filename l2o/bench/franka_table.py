@@ -1,7 +1,8 @@
 """Markdown tables of ``l2o bench franka --out`` files, as docs/benchmarks.md shows them.
 
 ``l2o bench franka --table RESULTS`` prints the table of one results file: per-stage CPU
-times for a ``--profile`` run, else wall, process-CPU and calling-thread times per cell,
+times for a ``--profile`` run, the learned and MPPI steps of a ``--mode learned_cost`` run
+(:mod:`l2o.bench.learned_cost`), else wall, process-CPU and calling-thread times per cell,
 with the torch reference and the state-steps/s and GFLOP/s where the file has them.
 """
 
@@ -37,7 +38,11 @@ def read(path: str | Path) -> dict:
 def markdown_table(result: dict) -> str:
     """The Markdown table of one results file (module docstring)."""
     rows = result["rows"]
-    if result.get("mode") == "profile":
+    if result.get("mode") == "learned_cost":
+        from l2o.bench.learned_cost import markdown_rows
+
+        head, lines = markdown_rows(rows)
+    elif result.get("mode") == "profile":
         head = ["B", "N", "step", *STAGES, "host", "not rollout", "not rollout (wall)", "ATen ops"]
         lines = []
         for r in rows:

@@ -409,15 +409,11 @@ class FrankaDynamics(_FrankaBase):
         b, n, h, _ = tensors[1].shape
         width = self._k.LANES
         # the lanes kernel rolls out whole groups of LANES samples at ~4x the scalar
-        # kernel's speed per sample: from one full group on, the last group's unused lanes
-        # cost less than the vector form saves; and only where the installed Warp's scalar
-        # max/min treat NaN as the lanes do (else the lanes would not give its floats)
-        lanes = (
-            self.config.cpu_lanes
-            and flags == (True, False, False)
-            and n >= width
-            and lanes_rule_matches()
-        )
+        # kernel's speed per sample, so even a group of 2 used lanes in 8 is cheaper than
+        # the scalar kernel (at B = 150 with 4 samples per row: 0.79 against 1.35 ms a
+        # step); only where the installed Warp's scalar max/min treat NaN as the lanes do
+        # (else the lanes would not give its floats)
+        lanes = self.config.cpu_lanes and flags == (True, False, False) and lanes_rule_matches()
         chunks = self._chunks.get((b, n, lanes))
         if chunks is None:
             chunks = self._chunks[b, n, lanes] = self.cpu_chunks(b, n, width if lanes else 1)

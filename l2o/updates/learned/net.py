@@ -22,6 +22,8 @@ heads had names are mapped from their ``prior`` / ``gated`` / ``cost_input`` fie
 
 from __future__ import annotations
 
+import copy
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
@@ -173,6 +175,27 @@ class UpdateNet(nn.Module):
         for name, size in (("mean", d), ("logcov", d), ("cost", 1), ("level", 1)):
             self.register_buffer(f"{name}_loc", torch.zeros(size))
             self.register_buffer(f"{name}_scale", torch.ones(size))
+
+    @contextmanager
+    def layers_in(self, dtype: torch.dtype):
+        """Within this block the MLP's layers are a copy of them cast to ``dtype`` (at
+        inference, under ``torch.autocast`` of that dtype): autocast would cast every
+        weight matrix again on every call, which costs more than the product itself at
+        the batch sizes of a control step. The copy is made once and again only after
+        the weights change (their addresses or version counters), so it is the cast
+        autocast makes, and the floats are autocast's."""
+        key = (dtype, tuple((p.data_ptr(), p._version) for p in self.mlp.parameters()))
+        cached = self.__dict__.get("_cast_mlp")
+        if cached is None or cached[0] != key:
+            cast = copy.deepcopy(self.mlp).to(dtype)
+            cast.requires_grad_(False)
+            cached = self.__dict__["_cast_mlp"] = (key, cast)
+        original = self._modules["mlp"]
+        self._modules["mlp"] = cached[1]
+        try:
+            yield
+        finally:
+            self._modules["mlp"] = original
 
     # -- what a head defines -------------------------------------------------------------
     @classmethod

@@ -275,7 +275,8 @@ class LearnedUpdate(UpdateRule):
         else:
             mean_in, cov_in = mean, cov
         if self.config.matmul_dtype == "bfloat16" and not torch.is_grad_enabled():
-            with torch.autocast(mean_in.device.type, dtype=torch.bfloat16):
+            bf16 = torch.bfloat16
+            with torch.autocast(mean_in.device.type, dtype=bf16), self.net.layers_in(bf16):
                 new_mean, new_cov = self.net.from_candidates(mean_in, cov_in, costs, samples)
             new_mean, new_cov = new_mean.to(mean_in.dtype), new_cov.to(mean_in.dtype)
         else:
