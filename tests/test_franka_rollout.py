@@ -313,3 +313,18 @@ def test_lanes_kernel_is_bit_identical_to_the_scalar_kernel(n):
         assert any(key[-1] for key in lanes._launches)  # the lanes kernel ran
     ref = FrankaTorchDynamics().rollout_cost(state, acts, cost, context)
     torch.testing.assert_close(want, ref, rtol=1e-4, atol=1e-2)
+
+
+def test_cpu_costs_are_a_new_tensor_on_every_call():
+    """The CPU launch writes into one kept buffer; what a call returns is its own copy, so
+    a caller holding last step's costs (the viewer's snapshot) never sees them change."""
+    from l2o.costs.franka import default_reacher_cost
+
+    state, actions, context = _problem_of(9)
+    model, cost = FrankaDynamics(FrankaConfig(cpu_threads=1)), default_reacher_cost()
+    first = model.rollout_cost(state, actions, cost, context)
+    kept = first.clone()
+    second = model.rollout_cost(state, actions.flip(1), cost, context)
+    assert second.data_ptr() != first.data_ptr()
+    assert torch.equal(first, kept) and not torch.equal(second, first)
+    assert torch.equal(second, first.flip(1))  # each sample's cost is its own

@@ -195,6 +195,7 @@ class FrankaDynamics(_FrankaBase):
         self._consts: dict[str, dict] = {}
         self._graphs: dict[tuple, dict] = {}
         self._fused: dict[int, tuple] = {}
+        self._cost_buffers: dict[tuple, torch.Tensor] = {}  # CPU launches write here
         self._side_streams: dict[str, tuple] = {}
         self._launches: dict[tuple, list] = {}
         self._chunks: dict[tuple, list] = {}
@@ -311,6 +312,12 @@ class FrankaDynamics(_FrankaBase):
         capturing = actions.is_cuda and torch.cuda.is_current_stream_capturing()
         if actions.is_cuda and self.config.cuda_graph and not capturing:
             return self._graph_launch(state, actions, goal, goal_quat, params)
+        if actions.is_cpu:
+            out = self._cost_buffers.get((b, n))
+            if out is None:
+                out = self._cost_buffers[b, n] = torch.empty(b, n, dtype=torch.float32)
+            self._launch(state, actions, goal, goal_quat, params, None, out)
+            return out.to(actions.dtype, copy=True)
         out = torch.empty(b, n, device=actions.device, dtype=torch.float32)
         self._launch(state, actions, goal, goal_quat, params, None, out)
         return out.to(actions.dtype)
