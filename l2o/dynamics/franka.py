@@ -317,7 +317,7 @@ class FrankaDynamics(_FrankaBase):
             if out is None:
                 out = self._cost_buffers[b, n] = torch.empty(b, n, dtype=torch.float32)
             self._launch(state, actions, goal, goal_quat, params, None, out)
-            return out.to(actions.dtype, copy=True)
+            return out.clone() if actions.dtype == out.dtype else out.to(actions.dtype)
         out = torch.empty(b, n, device=actions.device, dtype=torch.float32)
         self._launch(state, actions, goal, goal_quat, params, None, out)
         return out.to(actions.dtype)
