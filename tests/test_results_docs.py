@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGES = (
     "README.md",
     "docs/results.md",
+    "docs/efficiency.md",
     *sorted(str(p.relative_to(ROOT)) for p in ROOT.glob("l2o/pretrained/*/README.md")),
 )
 MARK = re.compile(r"^<!-- (l2o report .+?) -->$")
