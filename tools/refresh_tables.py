@@ -2,8 +2,9 @@
 
 A table marked ``<!-- l2o report ... -->`` on the line above it (as
 ``tests/test_results_docs.py`` reads them) is replaced by what that command writes with
-``--out``; a marker followed by a placeholder line (any line not starting with ``|``)
-gets the table in its place. Other text is left alone.
+``--out``, one marked ``<!-- l2o bench franka|cartpole --table FILE -->`` (as the bench
+docs tests read them) by what it prints; a marker followed by a placeholder line (any line
+not starting with ``|``) gets the table in its place. Other text is left alone.
 
 Usage: ``python tools/refresh_tables.py README.md docs/results.md ...``
 """
@@ -16,16 +17,26 @@ import sys
 import tempfile
 from pathlib import Path
 
-MARK = re.compile(r"^<!-- (l2o report .+?) -->$")
+MARK = re.compile(r"^<!-- (l2o report .+?|l2o bench (?:franka|cartpole) --table \S+) -->$")
 
 
 def table_of(command: str) -> list[str]:
-    """The lines of the first Markdown table that ``command`` writes to ``--out``."""
+    """The lines of the first Markdown table that ``command`` writes to ``--out`` (a bench
+    ``--table`` command: the table it prints)."""
+    import contextlib
+    import io
+
     from l2o.cli import main
 
+    args = shlex.split(command)[1:]
+    if args[0] == "bench":  # ``--table`` prints its table
+        printed = io.StringIO()
+        with contextlib.redirect_stdout(printed):
+            if main(args) != 0:
+                raise SystemExit(f"failed: {command}")
+        return printed.getvalue().splitlines()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "table.md"
-        args = shlex.split(command)[1:]
         if main([*args, "--out", str(out)]) != 0:
             raise SystemExit(f"failed: {command}")
         lines = out.read_text().splitlines()

@@ -68,7 +68,7 @@ def run_learned_cost(args, device, samples: list[int], batches: list[int]) -> li
     """One row per (B, N): MPPI at N and 2N and the learner at N, ms per step."""
     import torch
 
-    from l2o.bench.franka import _machine
+    from l2o.bench.franka import _machine, _sync
 
     dtypes = ("float32", "bfloat16")
     logger.info("%s: learned step against tuned MPPI at N and 2N, device %s (%s)",
@@ -89,8 +89,7 @@ def run_learned_cost(args, device, samples: list[int], batches: list[int]) -> li
                     for _ in range(STEPS_PER_TURN):
                         start, start_cpu = time.perf_counter(), time.process_time()
                         controller(td)
-                        if device.type == "cuda":
-                            torch.cuda.synchronize(device)
+                        _sync(device)
                         wall[label, n].append(time.perf_counter() - start)
                         cpu[label, n].append(time.process_time() - start_cpu)
         for n in samples:
